@@ -1,0 +1,60 @@
+# TRACE Paw: every target bootstraps its own virtual environment from the pinned requirements.
+PY        ?= python3
+VENV      := .venv
+VPY       := $(VENV)/bin/python
+TVENV     := .venv-train
+TPY       := $(TVENV)/bin/python
+FIRMWARE  ?= 4.4
+SECONDS   ?= 20
+PORT      ?=
+MPY       ?= 0
+DATA      ?= data/virtual
+
+.PHONY: emulate test test-core test-train bench budget data train grid deploy preview clean
+
+$(VENV)/.installed: requirements/emulator.txt
+	$(PY) -m venv $(VENV)
+	$(VPY) -m pip install -q --upgrade pip
+	$(VPY) -m pip install -q -r requirements/emulator.txt
+	touch $@
+
+$(TVENV)/.installed: requirements/train.txt requirements/emulator.txt
+	$(PY) -m venv $(TVENV)
+	$(TPY) -m pip install -q --upgrade pip
+	$(TPY) -m pip install -q -r requirements/train.txt
+	touch $@
+
+emulate: $(VENV)/.installed
+	$(VPY) -m tools.emulate --firmware $(FIRMWARE) --seconds $(SECONDS)
+
+test: test-core test-train
+
+test-core: $(VENV)/.installed
+	$(VPY) -m pytest -q -m "not train" tests
+
+test-train: $(TVENV)/.installed
+	$(TPY) -m pytest -q -m train tests
+
+bench: $(VENV)/.installed
+	$(VPY) -m tools.bench
+
+budget: $(VENV)/.installed
+	$(VPY) -m tools.budget
+
+data: $(VENV)/.installed
+	$(VPY) -m tools.virtual_paw dataset --out $(DATA)
+
+train: $(TVENV)/.installed
+	$(TPY) -m tools.train all --data $(DATA) --models models --reports reports
+
+grid: $(TVENV)/.installed
+	$(TPY) -m tools.train grid --data $(DATA) --reports reports
+
+preview: $(VENV)/.installed
+	$(VPY) -m tools.virtual_paw preview --out reports/virtual_paw_preview.png
+
+deploy: $(VENV)/.installed
+	$(VPY) -m tools.deploy --port "$(PORT)" $(if $(filter 1,$(MPY)),--mpy,)
+
+clean:
+	rm -rf $(VENV) $(TVENV) .pytest_cache build
