@@ -9,15 +9,45 @@ Contract used by the module shims (keep it stable):
 - ``dev.charge(us)`` -> spend device time on work (called through ``dev.cost``).
 - ``dev.cost`` -> :class:`CostModel`, e.g. ``dev.charge(dev.cost.ulab(n_elements))``.
 - ``dev.wait_until(t_us)`` -> block (sleep, snapshot), delivering due scheduled callbacks.
-- ``dev.schedule(fn, arg)`` -> micropython.schedule semantics (queue of 8).
+- ``dev.wait_for(cond, deadline_us)`` -> block until ``cond()`` is true or the deadline passes;
+  returns ``cond()`` (used by blocking reads).
+- ``dev.schedule(fn, arg)`` -> micropython.schedule semantics (queue of 8);
+  ``dev.schedule(fn, arg, node=True)`` is ``mp_sched_schedule_node`` (no queue limit: the caller
+  keeps its own "already pending" flag, as the audio module does).
+- ``dev.add_timer(due_us, fire)`` -> call ``fire(dev)`` at device time ``due_us``.
 - ``dev.heap.alloc(nbytes, what, owner=None)`` / ``dev.heap.free(token)``; with ``owner`` the
-  block is freed when the owner object is garbage collected (weakref).
+  block is freed when the owner object is garbage collected (weakref). ``alloc`` raises
+  MemoryError when the heap is full or locked (``micropython.heap_lock``).
 - ``dev.fb.alloc(nbytes, what, permanent=False)`` / ``dev.fb.free(token)``: fb_alloc stack.
 - ``dev.profile`` -> :class:`host_emulator.profiles.Profile`.
-- ``dev.stats`` -> dict of counters printed in the run summary.
+- ``dev.stats`` -> dict of counters printed in the run summary (the tf/ml shims put
+  ``arena_bytes`` there).
+- ``dev.state`` -> dict for per-run shim state, one key per module (e.g. ``dev.state["sensor"]``).
+  A fresh Device is a freshly booted board: the runner makes one per run, so shims must keep
+  configuration (pixformat, LEDs, models...) here, never in module globals.
+- ``dev.on_frame(index, t_us, frame_us)`` -> the sensor shim calls it for every frame a
+  snapshot returns: ``index`` counts camera frames since boot, ``t_us`` is the frame's
+  completion time. It counts captured and dropped frames and records ground truth.
+- ``dev.camera_fault`` -> None, or a fault the sensor shim emulates (``'timeout'``, ``'absent'``).
+- A shim module may define ``_board_import_check()``: the import bridge calls it when board
+  code first imports the module (``sensor`` raises there when no camera is detected).
+- ``dev.stimulus`` -> the stimulus source (``host_emulator.stimulus``): ``frame(index, t_us)``,
+  ``audio(start_sample, n)``, ``truth_row(index, t_us)``, ``impacts()``.
+- ``dev.serial`` -> :class:`SerialPort`, the USB CDC / UART byte stream (``write``, ``take``,
+  ``available``; host-side ``feed``).
+- ``dev.print(*args)`` -> text the firmware itself prints (``mem_info``, sensor warnings): it goes
+  where board ``print`` goes (host stdout and, as on the board, the USB serial stream).
+- ``dev.flash_path(path)`` -> host path of a board path (``/x`` is the flash root, relative paths
+  follow ``os.chdir``), for shims that open files (``tf.load``, ``image.Image(path)``).
+
+Time limit: ``Device(seconds=S)`` raises :class:`TimeLimit` (a BaseException, so board
+``except Exception`` does not swallow it) from the first charge, line or wait that passes S.
 """
 
+import collections
 import heapq
+import sys
+import time
 import weakref
 
 from host_emulator import profiles
@@ -27,25 +57,38 @@ class EmulatorMemoryError(MemoryError):
     """Raised like the board's MemoryError, with the board's message text."""
 
 
+class TimeLimit(BaseException):
+    """The run's device-time limit was reached; the runner ends the run with exit status 0."""
+
+
 class CostModel:
     """Device-time cost of work on a Cortex-M7 at 480 MHz (microseconds).
 
-    Calibration (``docs/emulator.md`` gives the derivation): the published force pass (capture
-    + nearest-neighbour resize + 24,755-parameter float32 inference) takes about 0.9 ms; the
-    published Table I gives 901 us for 24,179 multiply-accumulates, so TFLM float32 costs about
-    0.030 us per MAC plus a fixed invoke overhead. MicroPython bytecode runs at roughly
-    10-20 M simple bytecodes/s on this core, so one interpreted source line costs ~1 us.
+    Calibration (``docs/emulator.md`` gives the derivation, from ``paper_facts.md`` and
+    ``anchors.md``): a least-squares fit of the paper's Table I (30x45 rows) gives a force pass of
+    391 us + 0.0215 us per multiply-accumulate (residuals < 9 us); the terrain inference (560 MACs,
+    no image) takes ~130 us, so TFLM's fixed invoke cost is ~118 us and the remaining ~250 us of a
+    force pass is the firmware's bilinear image-to-tensor conversion, ~0.18 us per input pixel
+    (this also predicts the 60x90 rows within 3 %). One interpreted line: pystone 1847/s on
+    PYBv1.0 (168 MHz), x3.5 for an H743 and x1.2 for 480 MHz -> ~130 us per pystone loop of
+    ~95 lines -> 1.4 us.
     """
 
-    line_us = 1.0               # one interpreted line of board code
+    line_us = 1.4               # one interpreted line of board code
     call_us = 4.0               # a call into a C function (ulab, image, tf) before its work
     ulab_elem_us = 0.012        # one float32 element operation in ulab
     fft_point_us = 0.06         # per point per log2(N) stage of ulab's radix-2 FFT
-    tflm_mac_us = 0.030         # one float32 multiply-accumulate in TFLM (CMSIS-NN off)
-    tflm_invoke_us = 60.0       # fixed per-invoke overhead (input conversion excluded)
+    tflm_mac_us = 0.0215        # one float32 multiply-accumulate in TFLM (Table I slope)
+    tflm_invoke_us = 118.0      # fixed per-invoke overhead (input conversion excluded)
+    tensor_pixel_us = 0.18      # one model-input pixel drawn bilinear + converted for TFLM
     image_pixel_us = 0.010      # one output pixel of a resize / conversion
     byte_copy_us = 0.002        # one byte memcpy (snapshot DMA is free: it runs in parallel)
     usb_byte_us = 0.09          # one byte queued to USB_VCP (~11 MB/s full speed, optimistic)
+    sample_us = 0.02            # one audio sample converted (24-bit DFSDM -> int16) in a task
+
+    def model_input(self, pixels):
+        """Drawing + converting an image into a model's input tensor (tf/ml image inputs)."""
+        return self.call_us + pixels * self.tensor_pixel_us
 
     def ulab(self, n_elements, calls=1):
         return calls * self.call_us + n_elements * self.ulab_elem_us
@@ -61,6 +104,13 @@ class CostModel:
         return self.call_us + pixels * self.image_pixel_us
 
 
+def gc_pool_bytes(heap_bytes, block=16):
+    """Usable GC pool of a heap area: MicroPython's gc_init keeps 1 ATB byte per 4 blocks and
+    1 FTB bit per block out of the area (py/gc.c), so mem_free()+mem_alloc() < heap size."""
+    atb = heap_bytes * 8 // (8 + 8 * 4 // 8 + 8 * 4 * block)
+    return atb * 4 * block
+
+
 class HeapModel:
     """Bytes the board's GC heap would hold for objects the firmware puts there."""
 
@@ -69,8 +119,10 @@ class HeapModel:
 
     def __init__(self, size):
         self.size = size
+        self.capacity = gc_pool_bytes(size, self.block)
         self.used = self.baseline
         self.peak = self.used
+        self.locked = 0         # heap_lock depth
         self._blocks = {}
         self._next = 1
 
@@ -78,8 +130,10 @@ class HeapModel:
         return -(-int(nbytes) // self.block) * self.block
 
     def alloc(self, nbytes, what, owner=None):
+        if self.locked:
+            raise EmulatorMemoryError("memory allocation failed, heap is locked")
         need = self._round(nbytes)
-        if self.used + need > self.size:
+        if self.used + need > self.capacity:
             raise EmulatorMemoryError("memory allocation failed, allocating %d bytes" % nbytes)
         token = self._next
         self._next += 1
@@ -96,7 +150,7 @@ class HeapModel:
             self.used -= entry[0]
 
     def mem_free(self):
-        return self.size - self.used
+        return self.capacity - self.used
 
     def largest(self, n=8):
         """The n largest live allocations as (bytes, what), for reports."""
@@ -138,23 +192,91 @@ class FrameBufferModel:
         self.stack = [entry for entry in self.stack if entry[0] != token]
 
 
+class SerialPort:
+    """The board's serial byte stream (USB CDC; UART writes join it).
+
+    ``write(data)`` hands every byte to the sinks ``sink(data, t_us)`` (serial log, in-process
+    tools, the pty). Host bytes arrive with ``feed(data)`` (thread-safe: the pty reader thread
+    calls it) and board code reads them with ``take(n)``.
+    """
+
+    def __init__(self, device):
+        self._device = device
+        self.sinks = []
+        self.rx = bytearray()
+        self._incoming = collections.deque()
+        self.tx_bytes = 0
+        self.rx_bytes = 0
+        self.connected = True       # DTR as seen by USB_VCP.isconnected()
+
+    def write(self, data):
+        data = bytes(data)
+        self.tx_bytes += len(data)
+        t_us = self._device.now_us()
+        for sink in self.sinks:
+            sink(data, t_us)
+        return len(data)
+
+    def feed(self, data):
+        self._incoming.append(bytes(data))
+
+    def _drain(self):
+        while self._incoming:
+            chunk = self._incoming.popleft()
+            self.rx += chunk
+            self.rx_bytes += len(chunk)
+
+    def available(self):
+        self._drain()
+        return len(self.rx)
+
+    def take(self, n=-1):
+        self._drain()
+        if n < 0:
+            n = len(self.rx)
+        out = bytes(self.rx[:n])
+        del self.rx[:n]
+        return out
+
+    def peek(self):
+        self._drain()
+        return bytes(self.rx)
+
+
 class Device:
     """One emulated Nicla Vision: the state every emulated module shares."""
 
     SCHEDULE_DEPTH = 8          # micropython.schedule queue on stm32
+    PACE_US = 1000              # realtime runs re-align with the wall clock this often
 
-    def __init__(self, profile="4.4", stimulus=None, cost=None):
+    def __init__(self, profile="4.4", stimulus=None, cost=None, seconds=None, realtime=False):
         self.profile = profiles.get(profile) if isinstance(profile, str) else profile
         self.cost = cost or CostModel()
         self.heap = HeapModel(self.profile.heap_bytes)
         self.fb = FrameBufferModel(self.profile.fb_bytes, self.profile.fb_alloc_bytes)
         self.stimulus = stimulus
+        self.serial = SerialPort(self)
+        self.state = {}
+        self.fs = None          # the running script's flash filesystem (host_emulator.openmv.uos)
+        self.console = None     # board stdout (set by boardlib); None means host stdout
+        self.truth = None       # list of truth rows when the run records them
+        self.stop_us = None if seconds is None else float(seconds) * 1e6
+        self.realtime = realtime
+        self.camera_fault = None    # None, 'timeout' or 'absent' (see the sensor shim)
+        self.tracer = None      # set by boardlib while board code runs under cost accounting
         self._t = 0.0
-        self._queue = []        # pending scheduled callbacks, FIFO
+        self._queue = []        # pending scheduled callbacks, FIFO: (fn, arg, node)
         self._timers = []       # heap of (due_us, order, fire) for periodic sources
         self._order = 0
         self._dispatching = False
-        self.stats = {"busy_us": 0.0}
+        self._next = 0.0        # earliest device time at which _event() has work
+        self._wall0 = time.perf_counter()
+        self._pace_at = 0.0
+        self._last_frame = None
+        self.stats = {"busy_us": 0.0, "idle_us": 0.0, "frames_captured": 0,
+                      "frames_dropped": 0, "callbacks_delivered": 0, "callbacks_dropped": 0,
+                      "callback_device_us": 0.0, "callback_host_s": 0.0,
+                      "callback_max_us": 0.0}
 
     # clock -------------------------------------------------------------
     def now_us(self):
@@ -164,25 +286,57 @@ class Device:
         """Spend ``us`` of device time on work, then run callbacks that fell due."""
         self._t += us
         self.stats["busy_us"] += us
-        self.poll()
+        if self._t >= self._next:
+            self._event()
+
+    def line(self):
+        """One interpreted line of board code (the tracer's fast path inlines this)."""
+        self._t += self.cost.line_us
+        if self._t >= self._next:
+            self._event()
 
     def wait_until(self, t_us):
         """Idle until ``t_us``, delivering scheduled callbacks at their due times."""
+        self._rearm()
+        if self.stop_us is not None and t_us > self.stop_us:
+            self.wait_until(self.stop_us)
+            raise TimeLimit()
         while True:
-            self._fire_timers(t_us)
+            self._fire_timers(self._t)
             if self._queue and not self._dispatching:
                 self._run_pending()
                 continue
             if self._t >= t_us:
+                self._check_stop()
                 return
             nxt = self._timers[0][0] if self._timers else t_us
-            self._t = max(self._t, min(t_us, nxt))
+            target = min(t_us, nxt)
+            if self.realtime:
+                target = min(target, self._t + self.PACE_US)
+            self.stats["idle_us"] += max(0.0, target - self._t)
+            self._t = max(self._t, target)
+            if self.realtime:
+                self._pace()
+
+    def wait_for(self, cond, deadline_us):
+        """Idle until ``cond()`` holds or ``deadline_us`` passes; return ``cond()``."""
+        while not cond():
+            if self._t >= deadline_us:
+                return False
+            step = deadline_us
+            if self._timers:
+                step = min(step, max(self._timers[0][0], self._t + 1))
+            if self.realtime:
+                step = min(step, self._t + self.PACE_US)
+            self.wait_until(step)
+        return True
 
     # events ------------------------------------------------------------
     def add_timer(self, due_us, fire):
         """Call ``fire(device)`` at device time ``due_us`` (used by periodic sources)."""
         self._order += 1
         heapq.heappush(self._timers, (due_us, self._order, fire))
+        self._next = min(self._next, due_us)
 
     def _fire_timers(self, limit_us):
         while self._timers and self._timers[0][0] <= limit_us:
@@ -190,12 +344,16 @@ class Device:
             if due > self._t:
                 self._t = float(due)
             fire(self)
+        self._update_next()
 
-    def schedule(self, fn, arg):
-        """micropython.schedule: queue fn(arg); RuntimeError when 8 are already pending."""
-        if len(self._queue) >= self.SCHEDULE_DEPTH:
+    def schedule(self, fn, arg, node=False):
+        """micropython.schedule: queue fn(arg); RuntimeError when 8 are already pending.
+
+        ``node=True`` mirrors ``mp_sched_schedule_node``: a static node outside the queue."""
+        if not node and sum(1 for entry in self._queue if not entry[2]) >= self.SCHEDULE_DEPTH:
             raise RuntimeError("schedule queue full")
-        self._queue.append((fn, arg))
+        self._queue.append((fn, arg, node))
+        self._next = self._t
 
     def poll(self):
         """Deliver timers due by now and pending callbacks (between statements)."""
@@ -203,14 +361,92 @@ class Device:
         if self._queue and not self._dispatching:
             self._run_pending()
 
+    def _event(self):
+        self._rearm()
+        self.poll()
+        if self.realtime and self._t >= self._pace_at:
+            self._pace()
+        self._check_stop()
+        self._update_next()
+
+    def _check_stop(self):
+        if self.stop_us is not None and self._t >= self.stop_us:
+            self._next = 0.0
+            raise TimeLimit()
+
+    def _update_next(self):
+        nxt = self._timers[0][0] if self._timers else float("inf")
+        if self._queue and not self._dispatching:
+            nxt = self._t
+        if self.stop_us is not None:
+            nxt = min(nxt, self.stop_us)
+        if self.realtime:
+            nxt = min(nxt, self._pace_at)
+        self._next = nxt
+
+    def _pace(self):
+        """Sleep until the wall clock has caught up with the virtual clock."""
+        ahead = self._t / 1e6 - (time.perf_counter() - self._wall0)
+        if ahead > 0:
+            time.sleep(ahead)
+        self._pace_at = self._t + self.PACE_US
+
     def _run_pending(self):
         self._dispatching = True
         try:
             while self._queue:
-                fn, arg = self._queue.pop(0)
-                fn(arg)
+                fn, arg, _ = self._queue.pop(0)
+                if self.tracer is not None:
+                    # re-enable tracing for board code run from inside the line tracer
+                    sys.call_tracing(fn, (arg,))
+                else:
+                    fn(arg)
         finally:
             self._dispatching = False
+            self._update_next()
+
+    def _rearm(self):
+        # CPython drops the trace function when an exception leaves it (e.g. a callback
+        # raised between statements and board code caught it): put it back.
+        if self.tracer is not None and sys.gettrace() is None:
+            sys.settrace(self.tracer)
+
+    # frames and truth ----------------------------------------------------
+    def on_frame(self, index, t_us, frame_us=1e6 / 43):
+        """A snapshot returned camera frame ``index`` completed at ``t_us`` (sensor shim hook).
+
+        Frames completed since the previous snapshot count as dropped. With truth recording on,
+        one row per camera frame (dropped ones included) is appended to ``self.truth``."""
+        last = self._last_frame
+        self.stats["frames_captured"] += 1
+        if last is not None and index > last + 1:
+            self.stats["frames_dropped"] += index - last - 1
+        if self.truth is not None:
+            first = index if last is None else last + 1
+            for k in range(first, index + 1):
+                t_k = int(round(t_us - (index - k) * frame_us))
+                self.truth.append(self.truth_row(k, t_k))
+        self._last_frame = index if last is None else max(last, index)
+
+    def truth_row(self, index, t_us):
+        row = {"t_us": t_us, "fx": 0.0, "fy": 0.0, "fz": 0.0, "roll": 0.0, "pitch": 0.0,
+               "yaw": 0.0, "impact": 0, "terrain": ""}
+        if self.stimulus is not None:
+            row.update(self.stimulus.truth_row(index, t_us))
+            row["t_us"] = t_us
+        return row
+
+    def print(self, *args, sep=" ", end="\n"):
+        """Print like the firmware's C code does: to the board's stdout."""
+        text = sep.join(str(a) for a in args) + end
+        (self.console or sys.stdout).write(text)
+
+    # files ---------------------------------------------------------------
+    def flash_path(self, path):
+        """Host path of board path ``path`` (plain host path when no flash is mounted)."""
+        if self.fs is None:
+            return path
+        return self.fs.host_path(path)
 
 
 _current = None
@@ -229,3 +465,4 @@ def set_device(dev):
     global _current
     _current = dev
     return dev
+

@@ -1,0 +1,50 @@
+"""Force from one camera frame: resize as the model contract says, infer, de-normalise.
+
+    est = ForceEstimator(contract, model)
+    fx, fy, fz = est.estimate(sensor.snapshot())
+
+``prepare(img, contract)`` is the one resize: the firmware uses it and the training pipeline
+runs it on the host through ``host_emulator.boardlib``, so training inputs equal deployed
+ones. Nearest neighbour is ``Image.scale`` with the default hint 0, in place in the frame
+buffer (``../shared/research/openmv_api.md`` section 2): ``x_size``/``y_size`` up to firmware
+4.5.4, keyword-only ``x_scale``/``y_scale`` from 4.5.5 (``x_size`` removed). The model's own
+image path then meets an image already at its input size, so its bilinear draw copies it.
+"""
+import omv
+
+_VERSION = (omv.version_major, omv.version_minor, omv.version_patch)
+_HAS_SIZE = _VERSION < (4, 5, 5)
+
+
+def prepare(img, contract):
+    """Shrink ``img`` (grayscale) in place to the contract's input size; return the image."""
+    resize = contract["input"]["resize"]
+    return shrink(img, resize["width"], resize["height"])
+
+
+def shrink(img, w, h):
+    """Nearest-neighbour resize of ``img`` in place to ``w`` x ``h``; return the image."""
+    if _HAS_SIZE:
+        img = img.scale(x_size=w, y_size=h)
+    else:
+        img = img.scale(x_scale=w / img.width(), y_scale=h / img.height())
+    if img.width() != w or img.height() != h:
+        raise ValueError("force: resize gave %dx%d, wanted %dx%d"
+                         % (img.width(), img.height(), w, h))
+    return img
+
+
+class ForceEstimator:
+    """Force in N from frames, for the model and contract of the force sidecar."""
+
+    def __init__(self, contract, model):
+        self.contract = contract
+        self.model = model
+        scaling = contract["output"]["scaling"]
+        self.low = scaling["min"]
+        self.span = [scaling["max"][i] - scaling["min"][i] for i in range(3)]
+
+    def estimate(self, img):
+        y = self.model.predict_image(prepare(img, self.contract))
+        lo, span = self.low, self.span
+        return y[0] * span[0] + lo[0], y[1] * span[1] + lo[1], y[2] * span[2] + lo[2]

@@ -1,0 +1,226 @@
+"""Send results to the host over USB_VCP or a UART, and read its requests (docs/protocol.md).
+
+    link = Link(pyb.USB_VCP())
+    link.hello(time.ticks_us(), "1.0.0", "4.4", {"force": "3fa2..."})
+    link.force(time.ticks_us(), fx, fy, fz)
+
+Times: every ``t_us`` argument (and ``impact_t_us``, ``first_sample_t_us``) is a
+``time.ticks_us()`` reading. Those wrap at 2**30; the link extends them, by ``ticks_diff``
+against the newest time it has sent, into the wire's monotonic 32-bit microsecond counter
+(wraps at 2**32, about 71.6 min). Earlier times (an impact onset) are fine as long as they lie
+within 2**29 us (about 9 min) of the newest one; a status message every second keeps that.
+
+Buffers are made once: stream messages (force, terrain, status, hello) share one small
+buffer, frame and audio chunks a 4 kB one made on first use (collection mode only). Per
+message only two short-lived small objects remain (the CRC int and a memoryview slice).
+
+``port.write`` on USB_VCP is non-blocking and may take fewer bytes than offered
+(``ports/stm32/usb.c``, ``pyb_usb_vcp_write``: ``usbd_cdc_tx_flow`` with no timeout). Stream
+messages are offered once: a short write counts in ``dropped`` (reported in status as
+``link_dropped``) and the host resynchronises. Frame and audio chunks, which the host asked
+for, retry for up to ``bulk_retries`` ms.
+"""
+from micropython import const
+import binascii
+import struct
+import time
+
+import protocol
+
+_H = protocol.HEADER_SIZE
+_SMALL_PAYLOAD = const(256)
+_RX_SIZE = const(64)
+_REQUEST_LEN = const(17)        # HEADER_SIZE + 1 + CRC_SIZE
+_PERIOD = const(0x40000000)     # ticks_us wraps at 2**30
+
+
+class Link:
+    """Framed messages to ``port`` (anything with write(buf), any() and read(n))."""
+
+    def __init__(self, port, bulk_retries=200):
+        self._port = port
+        self._bulk_retries = bulk_retries
+        self._seq = 0
+        self._ticks = time.ticks_us()
+        self._wraps = 0
+        self._lo = 0
+        self._hi = 0
+        self._small = bytearray(_H + _SMALL_PAYLOAD + protocol.CRC_SIZE)
+        self._small_mv = memoryview(self._small)
+        self._bulk = None
+        self._bulk_mv = None
+        self._rx = bytearray(_RX_SIZE)
+        self._rx_n = 0
+        self.dropped = 0
+
+    # -- device -> host -------------------------------------------------------------------
+
+    def force(self, t_us, fx, fy, fz):
+        struct.pack_into(protocol.FORCE_FMT, self._small, _H, fx, fy, fz)
+        self._send(protocol.FORCE, t_us, 12, self._small, self._small_mv, 0)
+
+    def terrain(self, t_us, impact_t_us, label_index, probs):
+        b = self._small
+        n = len(probs)
+        self._stamp(impact_t_us)
+        struct.pack_into(protocol.TERRAIN_FMT, b, _H, self._lo, self._hi, label_index, n)
+        o = _H + protocol.TERRAIN_SIZE
+        for i in range(n):
+            struct.pack_into(protocol.PROB_FMT, b, o, probs[i])
+            o += 4
+        self._send(protocol.TERRAIN, t_us, o - _H, b, self._small_mv, 0)
+
+    def status(self, t_us, **fields):
+        fields.setdefault("link_dropped", self.dropped)
+        text = fields.pop("fault_text", "")
+        values = [fields.pop(name, 0) for name in protocol.STATUS_FIELDS]
+        if fields:
+            raise TypeError("status() got unknown fields: %s" % ", ".join(fields))
+        b = self._small
+        struct.pack_into(protocol.STATUS_FMT, b, _H, *values)
+        o = self._put_str(_H + protocol.STATUS_SIZE, text, protocol.FAULT_TEXT_MAX)
+        self._send(protocol.STATUS, t_us, o - _H, b, self._small_mv, 0)
+
+    def hello(self, t_us, fw_version, profile, model_hashes, labels=protocol.TERRAIN_LABELS):
+        """Announce the firmware; ``model_hashes``: name -> hex digest (sha256 or a prefix)."""
+        o = self._put_str(_H, fw_version, protocol.STR_MAX)
+        o = self._put_str(o, profile, protocol.STR_MAX)
+        o = self._put_count(o, len(labels))
+        for label in labels:
+            o = self._put_str(o, label, protocol.STR_MAX)
+        o = self._put_count(o, len(model_hashes))
+        for name in model_hashes:
+            o = self._put_str(o, name, protocol.STR_MAX)
+            digest = model_hashes[name]
+            raw = binascii.unhexlify(digest) if isinstance(digest, str) else bytes(digest)
+            o = self._put_bytes(o, raw[:protocol.HASH_MAX])
+        self._send(protocol.HELLO, t_us, o - _H, self._small, self._small_mv, 0)
+
+    def frame(self, t_us, index, width, height, pixels):
+        """Send one 8-bit gray image (``pixels``: width*height bytes) in chunks, losslessly."""
+        total = width * height
+        src = memoryview(pixels)
+        if len(src) < total:
+            raise ValueError("frame %d: %d bytes for %dx%d" % (index, len(src), width, height))
+        b, mv = self._bulk_buffers()
+        o = _H + protocol.FRAME_SIZE
+        for off in range(0, total, protocol.CHUNK_MAX):
+            k = min(protocol.CHUNK_MAX, total - off)
+            struct.pack_into(protocol.FRAME_FMT, b, _H, index, width, height, off)
+            b[o:o + k] = src[off:off + k]
+            self._send(protocol.FRAME, t_us, protocol.FRAME_SIZE + k, b, mv, self._bulk_retries)
+
+    def audio_clip(self, t_us, first_sample_t_us, samples, rate=16000):
+        """Send raw int16 little-endian sample bytes (bytes or bytearray) in chunks."""
+        src = memoryview(samples)
+        total = len(src)
+        b, mv = self._bulk_buffers()
+        self._stamp(first_sample_t_us)
+        lo, hi = self._lo, self._hi
+        o = _H + protocol.AUDIO_SIZE
+        for off in range(0, total, protocol.CHUNK_MAX):
+            k = min(protocol.CHUNK_MAX, total - off)
+            struct.pack_into(protocol.AUDIO_FMT, b, _H, lo, hi, rate, total, off)
+            b[o:o + k] = src[off:off + k]
+            self._send(protocol.AUDIO_CLIP, t_us, protocol.AUDIO_SIZE + k, b, mv,
+                       self._bulk_retries)
+
+    # -- host -> device -------------------------------------------------------------------
+
+    def poll_request(self):
+        """Return one pending request code (REQ_HELLO, REQ_STATUS, REQ_AUDIO_CLIP) or None."""
+        port = self._port
+        room = _RX_SIZE - self._rx_n
+        if room and port.any():
+            data = port.read(room)
+            if data:
+                k = len(data)
+                self._rx[self._rx_n:self._rx_n + k] = data
+                self._rx_n += k
+        return self._take_request()
+
+    # -- internals ------------------------------------------------------------------------
+
+    def _take_request(self):
+        rx = self._rx
+        while self._rx_n >= 2:
+            n = self._rx_n
+            i = 0
+            while i < n - 1 and not (rx[i] == protocol.SYNC0 and rx[i + 1] == protocol.SYNC1):
+                i += 1
+            if i:
+                self._consume(i)
+                continue
+            if n < _REQUEST_LEN:
+                return None
+            code = None
+            if (rx[2] == protocol.VERSION and rx[3] == protocol.REQUEST
+                    and rx[10] == 1 and rx[11] == 0):
+                crc = struct.unpack_from(protocol.CRC_FMT, rx, _H + 1)[0]
+                if crc == binascii.crc32(memoryview(rx)[2:_H + 1]):
+                    code = rx[_H]
+            self._consume(_REQUEST_LEN if code is not None else 1)
+            if code is not None:
+                return code
+        return None
+
+    def _consume(self, k):
+        n = self._rx_n - k
+        self._rx[0:n] = self._rx[k:k + n]
+        self._rx_n = n
+
+    def _bulk_buffers(self):
+        if self._bulk is None:
+            self._bulk = bytearray(protocol.OVERHEAD + protocol.MAX_PAYLOAD)
+            self._bulk_mv = memoryview(self._bulk)
+        return self._bulk, self._bulk_mv
+
+    def _stamp(self, t):
+        """Set _lo/_hi to the 32-bit wire time of ticks_us reading t; advance on newer t."""
+        d = time.ticks_diff(t, self._ticks)
+        v = self._ticks + d
+        w = self._wraps
+        if v >= _PERIOD:
+            v -= _PERIOD
+            w += 1
+        elif v < 0:
+            v += _PERIOD
+            w -= 1
+        if d > 0:
+            self._ticks = v
+            self._wraps = w
+        self._lo = v & 0xFFFF
+        self._hi = ((w & 3) << 14) | (v >> 16)
+
+    def _put_count(self, o, n):
+        if n > 255:
+            raise ValueError("hello: %d entries, at most 255" % n)
+        self._small[o] = n
+        return o + 1
+
+    def _put_str(self, o, text, limit):
+        return self._put_bytes(o, text.encode()[:limit])
+
+    def _put_bytes(self, o, raw):
+        k = len(raw)
+        if o + 1 + k > _H + _SMALL_PAYLOAD:
+            raise ValueError("message does not fit the %d-byte link buffer" % _SMALL_PAYLOAD)
+        self._small[o] = k
+        self._small[o + 1:o + 1 + k] = raw
+        return o + 1 + k
+
+    def _send(self, mtype, t_us, n, buf, mv, retries):
+        self._stamp(t_us)
+        size = protocol.seal(buf, mv, mtype, self._seq, self._lo, self._hi, n)
+        self._seq = (self._seq + 1) & 0xFFFF
+        sent = 0
+        while sent < size:
+            k = self._port.write(mv[sent:size])
+            if k:
+                sent += k
+            elif retries > 0:
+                retries -= 1
+                time.sleep_ms(1)
+            else:
+                self.dropped += 1
+                return

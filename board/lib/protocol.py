@@ -1,0 +1,113 @@
+"""TRACE Paw link protocol: framing, CRC and message layouts (spec: docs/protocol.md).
+
+The one source of truth for both ends: the firmware packs with these layouts (``link.py``)
+and the host decoder (``tools/pawlink/decoder.py``) loads this module through
+``host_emulator.boardlib`` and unpacks with the same format strings.
+
+Frame, little-endian::
+
+    A5 5A | version u8 | type u8 | seq u16 | t_us u32 | length u16 | payload | crc32 u32
+
+The CRC is CRC-32 (IEEE, as ``binascii.crc32``) over version..payload. ``binascii.crc32``
+is compiled in on the stm32 port: it enables ``MICROPY_CONFIG_ROM_LEVEL_EXTRA_FEATURES``
+(openmv/micropython ``ports/stm32/mpconfigport.h``), under which ``py/mpconfig.h`` turns on
+``MICROPY_PY_BINASCII_CRC32``. A 32-bit time travels as two u16 halves (low first, the same
+bytes as a u32) so the board packs it from small ints without allocating.
+"""
+from micropython import const
+import binascii
+import struct
+
+VERSION = const(1)
+SYNC = b"\xa5\x5a"
+SYNC0 = const(0xA5)
+SYNC1 = const(0x5A)
+
+# sync0, sync1, version, type, seq, t_us low half, t_us high half, payload length
+HEADER_FMT = "<BBBBHHHH"
+HEADER_SIZE = const(12)
+CRC_FMT = "<I"
+CRC_SIZE = const(4)
+OVERHEAD = const(16)
+MAX_PAYLOAD = const(4096)
+
+# Message types, device -> host.
+HELLO = const(0x01)
+FORCE = const(0x02)
+TERRAIN = const(0x03)
+STATUS = const(0x04)
+FRAME = const(0x05)
+AUDIO_CLIP = const(0x06)
+# Host -> device.
+REQUEST = const(0x10)
+
+TYPE_NAMES = {
+    HELLO: "hello",
+    FORCE: "force",
+    TERRAIN: "terrain",
+    STATUS: "status",
+    FRAME: "frame",
+    AUDIO_CLIP: "audio_clip",
+    REQUEST: "request",
+}
+
+# Request codes (REQUEST payload).
+REQ_HELLO = const(1)
+REQ_STATUS = const(2)
+REQ_AUDIO_CLIP = const(3)
+REQUEST_NAMES = {REQ_HELLO: "hello", REQ_STATUS: "status", REQ_AUDIO_CLIP: "audio_clip"}
+REQUEST_FMT = "<B"
+
+# FORCE: force in N in the paw frame.
+FORCE_FMT = "<fff"
+FORCE_FIELDS = ("fx", "fy", "fz")
+
+# TERRAIN: impact time (u32 as two halves), label index, probability count, then that many f32.
+TERRAIN_FMT = "<HHBB"
+TERRAIN_SIZE = const(6)
+PROB_FMT = "<f"
+TERRAIN_LABELS = ("gravel", "concrete", "leaves", "snow", "sand", "grass")
+
+# STATUS: these fields in this order, then fault_text as str8 (u8 length + UTF-8 bytes).
+STATUS_FMT = "<fIIIIIIIII"
+STATUS_SIZE = const(40)
+STATUS_FIELDS = ("fps", "frames", "frames_dropped", "audio_blocks", "audio_dropped", "impacts",
+                 "heap_free", "loop_errors", "faults", "link_dropped")
+FAULT_TEXT_MAX = const(60)
+
+# HELLO: str8 fw_version, str8 profile, u8 n labels + n str8, u8 n models + n (str8 name,
+# u8 hash length + raw hash bytes).
+STR_MAX = const(64)
+HASH_MAX = const(32)
+
+# FRAME chunk: frame index, width, height, byte offset of this chunk, then raw 8-bit gray.
+FRAME_FMT = "<IHHI"
+FRAME_SIZE = const(12)
+# AUDIO_CLIP chunk: first sample time (two halves), sample rate, total bytes, byte offset,
+# then raw int16 little-endian samples.
+AUDIO_FMT = "<HHHII"
+AUDIO_SIZE = const(14)
+CHUNK_MAX = const(4080)     # data bytes per FRAME / AUDIO_CLIP chunk (payload <= MAX_PAYLOAD)
+
+
+def seal(buf, mv, mtype, seq, t_lo, t_hi, n):
+    """Frame the n payload bytes already at ``buf[HEADER_SIZE:]``; return the frame length.
+
+    ``mv`` is a memoryview of ``buf`` (kept by the caller so no view is made per call).
+    """
+    struct.pack_into(HEADER_FMT, buf, 0, SYNC0, SYNC1, VERSION, mtype, seq, t_lo, t_hi, n)
+    end = HEADER_SIZE + n
+    struct.pack_into(CRC_FMT, buf, end, binascii.crc32(mv[2:end]))
+    return end + CRC_SIZE
+
+
+def encode(mtype, seq, t_us, payload):
+    """One whole frame as bytes (allocates: for the host and for tests)."""
+    n = len(payload)
+    if n > MAX_PAYLOAD:
+        raise ValueError("payload of %d bytes exceeds MAX_PAYLOAD %d" % (n, MAX_PAYLOAD))
+    buf = bytearray(n + OVERHEAD)
+    buf[HEADER_SIZE:HEADER_SIZE + n] = payload
+    t_us &= 0xFFFFFFFF
+    seal(buf, memoryview(buf), mtype, seq & 0xFFFF, t_us & 0xFFFF, t_us >> 16, n)
+    return bytes(buf)

@@ -1,0 +1,71 @@
+"""Terrain label for each footstep: detector onset -> incremental MFCC -> model.
+
+Work is split so that no camera frame is missed: after an onset, each ``n_fft`` frame of the
+window is processed as soon as its samples are in the ring, at most ``frames_per_step`` per
+call; the last one also runs the DCT, standardisation and the model. The ring wakes the task
+(``micropython.schedule``) when the block that completes the window arrives, so the result
+goes out while the main loop waits for the camera instead of a frame later.
+
+    task = TerrainTask(contract, model, ring)
+    task.begin(onset)           # onset: sample index from the detector
+    result = task.step()        # None, or (impact_ticks_us, label_index, probabilities)
+"""
+from ulab import numpy as np
+
+import mfcc as mfcc_mod
+
+BLOCK = 512
+
+
+class TerrainTask:
+    def __init__(self, contract, model, ring, frames_per_step=2):
+        f = contract["features"]
+        self.labels = contract["output"]["labels"]
+        self.model = model
+        self.ring = ring
+        self.mfcc = mfcc_mod.MFCC(f)
+        self.mean = np.array(f["standardise"]["mean"])
+        self.std = np.array(f["standardise"]["std"])
+        self.frames_per_step = frames_per_step
+        self._frame = np.zeros(self.mfcc.n_fft, dtype=np.int16)
+        self.start = -1             # first window sample of the pending impact, -1 if none
+        self.onset = 0
+        self.lost = 0               # windows abandoned because the ring overwrote them
+
+    def begin(self, onset):
+        """Start the window of an impact whose onset is sample ``onset``."""
+        m = self.mfcc
+        self.onset = onset
+        self.start = max(0, onset - m.pre_trigger)
+        m.reset()
+        last = self.start + (m.n_frames - 1) * m.hop + m.n_fft
+        self.ring.wake_at = (last + BLOCK - 1) // BLOCK
+
+    def step(self, max_frames=None):
+        """Process up to ``max_frames`` (default ``frames_per_step``) frames whose samples have
+        arrived; return the result when the window is complete, else None."""
+        if self.start < 0:
+            return None
+        m, ring = self.mfcc, self.ring
+        budget = self.frames_per_step if max_frames is None else max_frames
+        done = 0
+        while m.frames < m.n_frames and done < budget:
+            first = self.start + m.frames * m.hop
+            if first + m.n_fft > ring.count:
+                return None
+            if ring.lost(first):
+                self.start = -1
+                self.lost += 1
+                return None
+            m.add_frame(ring.window(first, m.n_fft, self._frame))
+            done += 1
+        if m.frames < m.n_frames:
+            return None
+        x = (m.coefficients() - self.mean) / self.std
+        probs = self.model.predict_vector(x)
+        best = 0
+        for i in range(len(probs)):
+            if probs[i] > probs[best]:
+                best = i
+        self.start = -1
+        return ring.time_of(self.onset), best, probs

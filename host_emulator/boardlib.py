@@ -1,0 +1,343 @@
+"""The import bridge: board modules run from a flash folder in their own namespace.
+
+A :class:`Board` is one booted board's module world. Each board module is executed with its own
+``__builtins__`` dict whose ``__import__``, ``open`` and ``print`` are the board's, so that inside
+board code
+
+- OpenMV/MicroPython names (``sensor``, ``image``, ``audio``, ``tf``, ``ml``, ``pyb``, ``omv``,
+  ``time``/``utime``, ``micropython``, ``gc``, ``ulab``) resolve to ``host_emulator.openmv.*``;
+  ``os``/``uos`` is the flash filesystem, ``sys`` a thin MicroPython-like sys;
+- ``u``-aliases map to the CPython modules MicroPython also has (``ustruct`` -> ``struct``...);
+- board modules come from the folders on the board's ``sys.path`` (``/lib``, then the flash root);
+- anything else raises ``ImportError: no module named 'numpy'`` as MicroPython does.
+
+Host code never sees any of this in ``sys.modules``: numpy and tflite-micro keep CPython's own
+``time``, ``gc`` and ``os``. ``open()`` in board code takes board paths (``/x`` = flash root) and
+``print()`` writes to the host's stdout and, as on the board where stdout is the USB CDC
+(``\\n`` sent as ``\\r\\n``), to the serial stream.
+
+Cost accounting (:class:`CostTracer`): a ``sys.settrace`` line tracer, restricted to code whose
+file lies in the flash folder, charges ``CostModel.line_us`` per executed line; it is also the
+point "between statements" where the device delivers scheduled callbacks.
+"""
+
+import builtins
+import contextlib
+import importlib
+import io
+import os
+import sys
+import traceback
+import types
+
+from host_emulator import runtime
+from host_emulator.openmv import uos
+
+_EMULATED = {
+    "sensor": "sensor", "image": "image", "audio": "audio", "tf": "tf", "ml": "ml",
+    "pyb": "pyb", "omv": "omv", "time": "utime", "utime": "utime",
+    "micropython": "micropython", "gc": "gc", "ulab": "ulab",
+}
+_STDLIB = {
+    "struct": "struct", "ustruct": "struct", "json": "json", "ujson": "json",
+    "array": "array", "uarray": "array", "math": "math", "cmath": "cmath",
+    "hashlib": "hashlib", "uhashlib": "hashlib", "binascii": "binascii",
+    "ubinascii": "binascii", "collections": "collections", "ucollections": "collections",
+    "io": "io", "uio": "io", "re": "re", "ure": "re", "errno": "errno", "uerrno": "errno",
+    "select": "select", "uselect": "select", "heapq": "heapq", "uheapq": "heapq",
+    "random": "random", "urandom": "random",
+}
+_FILESYSTEM = ("os", "uos")
+_MP_VERSION = {"4.4": (1, 19, 1), "4.6": (1, 23, 0)}
+
+
+def _no_module(name):
+    return ImportError("no module named '%s'" % name)
+
+
+class _BoardStdout:
+    """The board's sys.stdout: host stdout plus the serial stream."""
+
+    def __init__(self, board):
+        self._board = board
+
+    def write(self, text):
+        sys.stdout.write(text)
+        self._board.serial_text(text)
+        return len(text)
+
+    def flush(self):
+        sys.stdout.flush()
+
+
+def _make_sys(board, profile):
+    mod = types.ModuleType("sys")
+    mp = _MP_VERSION.get(profile.name, (1, 19, 1))
+    mod.implementation = types.SimpleNamespace(
+        name="micropython", version=mp + ("",), _machine="NICLAV with STM32H747", _mpy=0x0506)
+    mod.version = "3.4.0; MicroPython v%d.%d.%d" % mp
+    mod.version_info = (3, 4, 0)
+    mod.platform = "pyboard"
+    mod.byteorder = "little"
+    mod.maxsize = 2 ** 31 - 1
+    mod.path = ["/lib", ""]
+    mod.argv = []
+    mod.modules = board.modules
+    mod.stdout = _BoardStdout(board)
+    mod.stderr = mod.stdout
+    mod.stdin = sys.stdin
+
+    def exit(retval=0):
+        raise SystemExit(retval)
+
+    def print_exception(exc, file=None):
+        (file or mod.stdout).write(board.format_exception(exc))
+
+    mod.exit = exit
+    mod.print_exception = print_exception
+    return mod
+
+
+class Board:
+    """One board's module world: flash filesystem, board ``sys``, loaded modules."""
+
+    def __init__(self, flash, device=None):
+        self.device = device
+        self.fs = uos.FlashFS(flash)
+        self.root = self.fs.root
+        self.modules = {}
+        dev = device or runtime.device()
+        self.sys = _make_sys(self, dev.profile)
+        self.builtins = dict(vars(builtins))
+        self.builtins.update(__import__=self._import, open=self.fs.open, print=self._print,
+                             const=lambda value: value)
+
+    # output -----------------------------------------------------------------
+    def _dev(self):
+        return self.device or runtime.device()
+
+    def serial_text(self, text):
+        dev = self._dev()
+        data = text.replace("\n", "\r\n").encode()
+        dev.serial.write(data)
+        dev.charge(len(data) * dev.cost.usb_byte_us)
+
+    def _print(self, *args, sep=" ", end="\n", file=None, flush=False):
+        if file is not None and file is not self.sys.stdout:
+            return builtins.print(*args, sep=sep, end=end, file=file, flush=flush)
+        buf = io.StringIO()
+        builtins.print(*args, sep=sep, end=end, file=buf)
+        self.sys.stdout.write(buf.getvalue())
+        if flush:
+            sys.stdout.flush()
+
+    # imports ----------------------------------------------------------------
+    def _import(self, name, globals=None, locals=None, fromlist=(), level=0):
+        if level:
+            raise ImportError("can't perform relative import")
+        parts = name.split(".")
+        top = self.module(parts[0])
+        leaf = top
+        for i, part in enumerate(parts[1:], 1):
+            leaf = self._child(leaf, part, ".".join(parts[:i + 1]))
+        if fromlist:
+            for item in fromlist:
+                if item != "*" and not hasattr(leaf, item):
+                    try:
+                        self._child(leaf, item, name + "." + item)
+                    except ImportError:
+                        pass    # the from-import then raises "cannot import name"
+            return leaf
+        return top
+
+    def _child(self, package, part, dotted):
+        if hasattr(package, part):
+            return getattr(package, part)
+        pkg_name = getattr(package, "__name__", "")
+        if pkg_name.startswith("host_emulator.openmv."):
+            try:
+                child = importlib.import_module(pkg_name + "." + part)
+            except ModuleNotFoundError:
+                raise _no_module(dotted) from None
+            return child
+        folder = getattr(package, "__path__", None)
+        if folder:
+            return self._exec_file(dotted, os.path.join(folder[0], part + ".py"), package)
+        raise _no_module(dotted)
+
+    def module(self, name):
+        """The module board code gets for ``import name``."""
+        if name in self.modules:
+            return self.modules[name]
+        if name in _EMULATED:
+            target = "host_emulator.openmv." + _EMULATED[name]
+            try:
+                mod = importlib.import_module(target)
+            except ModuleNotFoundError as exc:
+                if exc.name == target:
+                    raise _no_module(name) from None
+                raise
+            check = getattr(mod, "_board_import_check", None)
+            if check is not None:
+                check()
+        elif name in _FILESYSTEM:
+            mod = self.fs
+        elif name == "sys":
+            mod = self.sys
+        elif name in _STDLIB:
+            mod = importlib.import_module(_STDLIB[name])
+        else:
+            return self._load_board(name)
+        self.modules[name] = mod
+        return mod
+
+    def _load_board(self, name):
+        for entry in self.sys.path:
+            folder = self.fs.host_path(entry)
+            path = os.path.join(folder, name + ".py")
+            if os.path.isfile(path):
+                return self._exec_file(name, path)
+            init = os.path.join(folder, name, "__init__.py")
+            if os.path.isfile(init):
+                return self._exec_file(name, init, package_dir=os.path.dirname(init))
+        raise _no_module(name)
+
+    def _exec_file(self, name, path, parent=None, package_dir=None):
+        if not os.path.isfile(path):
+            raise _no_module(name)
+        mod = types.ModuleType(name)
+        mod.__file__ = self.board_path(path)
+        if package_dir:
+            mod.__path__ = [package_dir]
+        mod.__dict__["__builtins__"] = self.builtins
+        self.modules[name] = mod
+        try:
+            self.exec_into(path, mod.__dict__)
+        except BaseException:
+            self.modules.pop(name, None)
+            raise
+        if parent is not None:
+            setattr(parent, name.rsplit(".", 1)[-1], mod)
+        return mod
+
+    def exec_into(self, path, namespace):
+        with open(path, "rb") as fh:
+            source = fh.read()
+        code = compile(source, os.path.realpath(path), "exec", dont_inherit=True)
+        exec(code, namespace)
+
+    def board_path(self, host_path):
+        rel = os.path.relpath(os.path.realpath(host_path), self.root)
+        return rel.replace(os.sep, "/")
+
+    # scripts and errors -----------------------------------------------------
+    def run_script(self, path):
+        """Run ``path`` as the board's ``__main__``; returns its namespace."""
+        namespace = {"__name__": "__main__", "__file__": self.board_path(path),
+                     "__builtins__": self.builtins}
+        main = types.ModuleType("__main__")
+        main.__dict__.update(namespace)
+        self.modules["__main__"] = main
+        self.exec_into(path, main.__dict__)
+        return main.__dict__
+
+    def format_exception(self, exc):
+        """MicroPython-style traceback text: board frames only, board paths."""
+        lines = ["Traceback (most recent call last):\n"]
+        for frame in traceback.extract_tb(exc.__traceback__):
+            if self.owns(frame.filename):
+                lines.append('  File "%s", line %d, in %s\n'
+                             % (self.board_path(frame.filename), frame.lineno, frame.name))
+        kind = next(k for k in type(exc).__mro__ if k.__module__ == "builtins").__name__
+        if kind == "ModuleNotFoundError":
+            kind = "ImportError"
+        text = str(exc)
+        lines.append("%s: %s\n" % (kind, text) if text else "%s: \n" % kind)
+        return "".join(lines)
+
+    def owns(self, filename):
+        filename = os.path.realpath(filename)
+        return filename == self.root or filename.startswith(self.root + os.sep)
+
+
+class CostTracer:
+    """Line tracer charging ``line_us`` per line of code under the flash folder."""
+
+    def __init__(self, device, root):
+        self.device = device
+        self.prefix = os.path.realpath(root) + os.sep
+        self._hits = {}
+        self._line_us = device.cost.line_us
+
+    def __call__(self, frame, event, arg):
+        code = frame.f_code
+        hit = self._hits.get(code)
+        if hit is None:
+            hit = self._hits[code] = code.co_filename.startswith(self.prefix)
+        return self._line if hit else None
+
+    def _line(self, frame, event, arg):
+        if event == "line":
+            dev = self.device
+            dev._t += self._line_us
+            if dev._t >= dev._next:
+                dev._event()
+        return self._line
+
+
+@contextlib.contextmanager
+def accounting(device, root):
+    """Charge device time for board lines executed inside this block."""
+    tracer = CostTracer(device, root)
+    previous = sys.gettrace()
+    device.tracer = tracer
+    sys.settrace(tracer)
+    try:
+        yield tracer
+    finally:
+        sys.settrace(previous)
+        device.tracer = None
+
+
+_boards = {}
+
+
+def board(flash, device=None):
+    """The cached :class:`Board` for a flash folder (and device)."""
+    key = (os.path.realpath(flash), id(device) if device is not None else None)
+    found = _boards.get(key)
+    if found is None or found.device is not device:
+        found = _boards[key] = Board(flash, device)
+    return found
+
+
+def load(name, flash, device=None):
+    """Board module ``name`` loaded from ``flash`` (``<flash>/lib`` then ``<flash>``), cached.
+
+    Host tools use it to share board code: ``boardlib.load('mfcc', flash='board')``. With a
+    ``device`` it becomes the current device and its flash; otherwise shims use the current one.
+    """
+    if device is not None:
+        runtime.set_device(device)
+    b = board(flash, device)
+    if device is not None and device.fs is None:
+        device.fs = b.fs
+    return b.module(name)
+
+
+def run_script(path, flash=None, device=None, account=True):
+    """Run a board script as ``__main__`` in a fresh Board with cost accounting.
+
+    Returns the Board (its ``format_exception`` renders errors the board's way). Exceptions
+    from the script propagate."""
+    flash = flash or os.path.dirname(os.path.abspath(path))
+    dev = device or runtime.device()
+    b = Board(flash, dev)
+    dev.fs = b.fs
+    dev.console = b.sys.stdout
+    if account:
+        with accounting(dev, b.root):
+            b.run_script(path)
+    else:
+        b.run_script(path)
+    return b

@@ -1,0 +1,222 @@
+"""`pyb` on the Nicla Vision: LED, USB_VCP, UART and the millisecond helpers.
+
+Facts (``openmv_api.md`` section 5): ``LED(1)`` red, ``LED(2)`` green, ``LED(3)`` blue, any other
+number ValueError "LED(4) doesn't exist" (``ports/stm32/led.c``). ``USB_VCP.recv(int)`` returns
+bytes, possibly short when the timeout (restarted for every byte) runs out; with a buffer it
+returns a count; ``read`` is non-blocking and returns None when nothing waits; ``any()`` is a bool.
+UARTs are ``UART(1)`` (Bluetooth), ``UART(4)`` and ``UART("LP1")``. All USB and UART bytes go to
+the device's serial stream (``runtime.SerialPort``); blocking waits run on the virtual clock.
+"""
+
+from host_emulator import runtime
+
+_LED_NAMES = {1: "red", 2: "green", 3: "blue"}
+
+
+def _pyb_state():
+    return runtime.device().state.setdefault("pyb", {"leds": {}, "led_log": []})
+
+
+class LED:
+    """An on-board LED (active-low on the board; state is kept on the device)."""
+
+    def __init__(self, id):
+        if id not in _LED_NAMES:
+            raise ValueError("LED(%s) doesn't exist" % id)
+        self._id = id
+
+    def __repr__(self):
+        return "LED(%d)" % self._id
+
+    def _set(self, value):
+        state = _pyb_state()
+        state["leds"][self._id] = value
+        state["led_log"].append((runtime.device().now_us(), self._id, value))
+
+    def on(self):
+        self._set(255)
+
+    def off(self):
+        self._set(0)
+
+    def toggle(self):
+        self._set(0 if self.intensity() else 255)
+
+    def intensity(self, value=None):
+        if value is None:
+            return _pyb_state()["leds"].get(self._id, 0)
+        self._set(max(0, min(255, int(value))))
+        return None
+
+
+def _as_bytes(data):
+    if isinstance(data, int):
+        return bytes([data & 0xFF])
+    if isinstance(data, str):
+        return data.encode()
+    return bytes(data)
+
+
+class _Stream:
+    """Shared stream methods over the device's serial port."""
+
+    def _port(self):
+        return runtime.device().serial
+
+    def any(self):
+        return self._port().available() > 0
+
+    def read(self, nbytes=None):
+        port = self._port()
+        if not port.available():
+            return None
+        return port.take(-1 if nbytes is None else nbytes)
+
+    def readinto(self, buf, nbytes=None):
+        port = self._port()
+        if not port.available():
+            return None
+        want = len(buf) if nbytes is None else min(nbytes, len(buf))
+        data = port.take(want)
+        buf[:len(data)] = data
+        return len(data)
+
+    def readline(self):
+        port = self._port()
+        pending = port.peek()
+        if not pending:
+            return None
+        end = pending.find(b"\n")
+        return port.take(len(pending) if end < 0 else end + 1)
+
+    def _recv_bytes(self, n, timeout, first_timeout=None):
+        """Up to n bytes; each byte waits at most ``timeout`` ms (virtual time)."""
+        dev = runtime.device()
+        port = dev.serial
+        out = bytearray()
+        wait = timeout if first_timeout is None else first_timeout
+        while len(out) < n:
+            if not port.available():
+                if wait <= 0 or not dev.wait_for(port.available, dev.now_us() + wait * 1000):
+                    break
+            out += port.take(min(n - len(out), port.available()))
+            wait = timeout
+        return bytes(out)
+
+
+class USB_VCP(_Stream):
+    """The USB CDC virtual COM port."""
+
+    def __init__(self, id=0):
+        self._id = id
+
+    def __repr__(self):
+        return "USB_VCP()"
+
+    def init(self, *, flow=-1):
+        return None
+
+    def setinterrupt(self, chr):
+        return None
+
+    def isconnected(self):
+        return self._port().connected
+
+    def debug_mode_enabled(self):
+        return False
+
+    def irq(self, handler=None, trigger=None, hard=False):
+        return None
+
+    def send(self, data, *, timeout=5000):
+        dev = runtime.device()
+        if not dev.serial.connected:
+            dev.wait_until(dev.now_us() + timeout * 1000)
+            return 0
+        data = _as_bytes(data)
+        dev.charge(dev.cost.call_us + len(data) * dev.cost.usb_byte_us)
+        return dev.serial.write(data)
+
+    def write(self, buf):
+        return self.send(buf)
+
+    def recv(self, data, *, timeout=5000):
+        if isinstance(data, int):
+            return self._recv_bytes(data, timeout)
+        got = self._recv_bytes(len(data), timeout)
+        data[:len(got)] = got
+        return len(got)
+
+
+class UART(_Stream):
+    """A UART; writes take their wire time at the configured baud rate."""
+
+    _IDS = (1, 4, "LP1")
+
+    def __init__(self, id, baudrate=9600, bits=8, parity=None, stop=1, *, timeout=0,
+                 timeout_char=0, flow=0, rxbuf=64, read_buf_len=64):
+        if id not in self._IDS:
+            raise ValueError("UART(%s) doesn't exist" % (id,))
+        self._id = id
+        self.init(baudrate, bits, parity, stop, timeout=timeout, timeout_char=timeout_char)
+
+    def __repr__(self):
+        return "UART(%r, baudrate=%d)" % (self._id, self._baud)
+
+    def init(self, baudrate=9600, bits=8, parity=None, stop=1, *, timeout=0, timeout_char=0,
+             flow=0, rxbuf=64, read_buf_len=64):
+        self._baud = int(baudrate)
+        self._frame_bits = 1 + bits + (0 if parity is None else 1) + stop
+        self._timeout = timeout
+        self._timeout_char = timeout_char
+
+    def deinit(self):
+        return None
+
+    def any(self):
+        return self._port().available()
+
+    def write(self, buf):
+        dev = runtime.device()
+        data = _as_bytes(buf)
+        dev.charge(dev.cost.call_us + len(data) * self._frame_bits * 1e6 / self._baud)
+        return dev.serial.write(data)
+
+    def writechar(self, char):
+        self.write(bytes([char & 0xFF]))
+
+    def read(self, nbytes=None):
+        if nbytes is None:
+            return super().read()
+        got = self._recv_bytes(nbytes, self._timeout_char, first_timeout=self._timeout)
+        return got or None
+
+    def readchar(self):
+        got = self._recv_bytes(1, self._timeout_char, first_timeout=self._timeout)
+        return got[0] if got else -1
+
+
+def millis():
+    return (runtime.device().now_us() // 1000) & 0x3FFFFFFF
+
+
+def micros():
+    return runtime.device().now_us() & 0x3FFFFFFF
+
+
+def elapsed_millis(start):
+    return (millis() - start) & 0x3FFFFFFF
+
+
+def elapsed_micros(start):
+    return (micros() - start) & 0x3FFFFFFF
+
+
+def delay(ms):
+    dev = runtime.device()
+    dev.wait_until(dev.now_us() + int(ms) * 1000)
+
+
+def udelay(us):
+    dev = runtime.device()
+    dev.charge(int(us))     # a busy wait: callbacks still run when it ends

@@ -1,0 +1,239 @@
+"""Run a board script on a fresh emulated device: ``python -m host_emulator run`` and ``run()``.
+
+Each run boots a new :class:`runtime.Device` (fresh clock, heap, shim state) and a new board
+module world (``boardlib.Board``), runs the script as ``__main__`` under cost accounting and
+returns a :class:`RunResult`. ``seconds`` counts device time: when the virtual clock passes it
+the script is stopped and the run ends with exit status 0. A script that raises ends with
+status 1 and its MicroPython-style traceback; ``sys.exit(n)`` ends with status n.
+"""
+
+import csv
+import os
+import select
+import shutil
+import sys
+import tempfile
+import threading
+import time
+import tty
+
+from host_emulator import boardlib, runtime, stimulus as stimulus_mod
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TRUTH_COLUMNS = stimulus_mod.TRUTH_KEYS
+
+
+class RunResult:
+    """Outcome of a run: ``exit_code``, ``error`` (traceback text or None), ``summary``, ``device``."""
+
+    def __init__(self, exit_code, error, summary, device):
+        self.exit_code = exit_code
+        self.error = error
+        self.summary = summary
+        self.device = device
+
+    def __repr__(self):
+        return "RunResult(exit_code=%d, device_s=%.3f)" % (self.exit_code,
+                                                           self.summary["device_s"])
+
+
+def stage_flash(dest):
+    """Write the deploy layout of this repository into ``dest``: main.py, lib/, models/."""
+    board = os.path.join(REPO, "board")
+    shutil.copy2(os.path.join(board, "main.py"), os.path.join(dest, "main.py"))
+    if os.path.exists(os.path.join(board, "config.json")):
+        shutil.copy2(os.path.join(board, "config.json"), os.path.join(dest, "config.json"))
+    lib = os.path.join(dest, "lib")
+    os.makedirs(lib, exist_ok=True)
+    src_lib = os.path.join(board, "lib")
+    for name in sorted(os.listdir(src_lib)) if os.path.isdir(src_lib) else []:
+        if name.endswith(".py"):
+            shutil.copy2(os.path.join(src_lib, name), os.path.join(lib, name))
+    models = os.path.join(dest, "models")
+    os.makedirs(models, exist_ok=True)
+    src_models = os.path.join(REPO, "models")
+    for name in sorted(os.listdir(src_models)) if os.path.isdir(src_models) else []:
+        if name.endswith((".tflite", ".json")):
+            shutil.copy2(os.path.join(src_models, name), os.path.join(models, name))
+    return dest
+
+
+class PtyBridge:
+    """USB_VCP as a pseudo-terminal; survives the client closing and reopening it."""
+
+    def __init__(self, serial):
+        self.serial = serial
+        self.master, self._slave = os.openpty()    # keeping the slave open avoids EIO on close
+        tty.setraw(self._slave)
+        os.set_blocking(self.master, False)
+        self.path = os.ttyname(self._slave)
+        self.dropped = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, name="pty-reader", daemon=True)
+        self._thread.start()
+
+    def sink(self, data, t_us):
+        view = memoryview(data)
+        while view:
+            try:
+                n = os.write(self.master, view)
+            except BlockingIOError:
+                self.dropped += len(view)     # nobody reads: the host-side buffer is full
+                return
+            view = view[n:]
+
+    def _read(self):
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                data = os.read(self.master, 4096)
+            except (BlockingIOError, InterruptedError):
+                continue
+            except OSError:
+                time.sleep(0.05)
+                continue
+            if data:
+                self.serial.feed(data)
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(timeout=1)
+        os.close(self.master)
+        os.close(self._slave)
+
+
+def _is_project_main(script):
+    return os.path.realpath(script) == os.path.realpath(os.path.join(REPO, "board", "main.py"))
+
+
+def _feed_rx(dev, rx):
+    if rx is None:
+        return
+    if isinstance(rx, (bytes, bytearray, memoryview)):
+        dev.serial.feed(rx)
+        return
+    for t_us, data in rx:
+        dev.add_timer(t_us, lambda d, data=bytes(data): d.serial.feed(data))
+
+
+def run(script, firmware="4.4", seconds=None, flash=None, stimulus="constant", truth=None,
+        serial_log=None, pty=False, realtime=False, on_tx=None, rx=None, quiet=True):
+    """Run ``script`` on a fresh device and return a :class:`RunResult`.
+
+    ``rx`` is host-to-board input: bytes available at boot, or ``[(t_us, bytes), ...]``.
+    ``on_tx(data, t_us)`` sees every byte the board sends. ``quiet=False`` prints the summary
+    (and a traceback) on stderr."""
+    source = stimulus_mod.parse(stimulus)
+    dev = runtime.Device(firmware, stimulus=source, seconds=seconds, realtime=realtime or pty)
+    runtime.set_device(dev)
+    if truth:
+        dev.truth = []
+    staged = None
+    if flash is None:
+        if _is_project_main(script):
+            staged = tempfile.TemporaryDirectory(prefix="paw-flash-")
+            flash = stage_flash(staged.name)
+            script = os.path.join(flash, "main.py")
+        else:
+            flash = os.path.dirname(os.path.abspath(script))
+    closers = []
+    if serial_log:
+        log = open(serial_log, "wb")
+        dev.serial.sinks.append(lambda data, t_us: log.write(data))
+        closers.append(log.close)
+    if on_tx is not None:
+        dev.serial.sinks.append(on_tx)
+    bridge = None
+    if pty:
+        bridge = PtyBridge(dev.serial)
+        dev.serial.sinks.append(bridge.sink)
+        closers.append(bridge.close)
+        sys.stderr.write("PTY %s\n" % bridge.path)
+        sys.stderr.flush()
+    _feed_rx(dev, rx)
+    board = boardlib.Board(flash, dev)
+    dev.fs = board.fs
+    dev.console = board.sys.stdout
+    exit_code, error = 0, None
+    wall0 = time.perf_counter()
+    dev._wall0 = wall0
+    try:
+        with boardlib.accounting(dev, board.root):
+            board.run_script(script)
+    except runtime.TimeLimit:
+        pass
+    except SystemExit as exc:
+        exit_code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    except BaseException as exc:    # the script's own error, KeyboardInterrupt included
+        exit_code, error = 1, board.format_exception(exc)
+    finally:
+        wall = time.perf_counter() - wall0
+        for close in closers:
+            close()
+        if staged is not None:
+            staged.cleanup()
+    if truth:
+        write_truth(truth, dev.truth)
+    summary = summarize(dev, wall)
+    if bridge is not None:
+        summary["pty_dropped_bytes"] = bridge.dropped
+    if not quiet:
+        if error:
+            sys.stderr.write(error)
+        sys.stderr.write(format_summary(summary))
+    return RunResult(exit_code, error, summary, dev)
+
+
+def write_truth(path, rows):
+    """One CSV row per camera frame: t_us,fx,fy,fz,roll,pitch,yaw,impact,terrain."""
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(TRUTH_COLUMNS)
+        for row in rows:
+            writer.writerow([row[key] for key in TRUTH_COLUMNS])
+
+
+def summarize(dev, wall_s):
+    """The run summary as a dict (figures in bytes, ms and s)."""
+    st = dev.stats
+    device_us = dev.now_us()
+    frames = st["frames_captured"]
+    calls = st["callbacks_delivered"]
+    busy_us = max(0.0, device_us - st["idle_us"])
+
+    def per(total, count, scale=1.0):
+        return round(total * scale / count, 4) if count else None
+
+    return {
+        "firmware": dev.profile.name,
+        "device_s": device_us / 1e6,
+        "host_s": round(wall_s, 4),
+        "device_s_per_host_s": round(device_us / 1e6 / wall_s, 3) if wall_s > 0 else None,
+        "busy_fraction": round(busy_us / device_us, 4) if device_us else 0.0,
+        "frames_captured": frames,
+        "frames_dropped": st["frames_dropped"],
+        "host_ms_per_frame": per(wall_s, frames, 1e3),
+        "device_ms_per_frame": per(device_us, frames, 1e-3),
+        "busy_ms_per_frame": per(busy_us, frames, 1e-3),
+        "callbacks_delivered": calls,
+        "callbacks_dropped": st["callbacks_dropped"],
+        "host_ms_per_callback": per(st["callback_host_s"], calls, 1e3),
+        "device_ms_per_callback": per(st["callback_device_us"], calls, 1e-3),
+        "device_ms_per_callback_max": round(st["callback_max_us"] / 1e3, 4),
+        "heap_capacity_bytes": dev.heap.capacity,
+        "heap_peak_bytes": dev.heap.peak,
+        "fb_peak_bytes": dev.fb.peak,
+        "arena_bytes": st.get("arena_bytes"),
+        "serial_tx_bytes": dev.serial.tx_bytes,
+        "serial_rx_bytes": dev.serial.rx_bytes,
+    }
+
+
+def format_summary(summary):
+    lines = ["-- run summary (firmware %s) --" % summary["firmware"]]
+    for key, value in summary.items():
+        if key != "firmware":
+            lines.append("%-28s %s" % (key, "-" if value is None else value))
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,124 @@
+"""End-to-end deploy against a virtual device: the MicroPython unix port behind a pty (socat),
+driven by the real mpremote with ``resume`` (the unix port exits on soft reset)."""
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tools import deploy
+
+REPO = Path(__file__).resolve().parents[1]
+MICROPYTHON = Path(sys.executable).parent / "micropython"
+STUBS = REPO / "tools" / "mpstubs"
+
+pytestmark = pytest.mark.skipif(shutil.which("socat") is None,
+                                reason="socat is not installed (apt-get install socat)")
+
+# The device's folder becomes its VFS root, so "/main.py" lands in it and nowhere else; the
+# OpenMV stand-ins (for the omv check) are mounted at /.stubs when given.
+DEVICE = """
+import os, sys
+root = os.getcwd()
+os.umount("/")
+os.mount(os.VfsPosix(root), "/")
+stubs = %r
+for i, d in enumerate(stubs):
+    os.mount(os.VfsPosix(d), "/.stubs/%%d" %% i)
+os.chdir("/")
+sys.path[:] = [""] + ["/.stubs/%%d" %% i for i in range(len(stubs))] + ["/lib"]
+del root, stubs, i, d
+"""
+
+
+class VirtualDevice:
+    def __init__(self, tmp, stubs):
+        self.root = tmp / "flash"
+        self.root.mkdir()
+        script = tmp / "device.py"
+        script.write_text(DEVICE % [str(s) for s in stubs])
+        self.port = str(tmp / "ttyV0")
+        cmd = "%s -X heapsize=183K -i %s" % (MICROPYTHON, script)
+        self.proc = subprocess.Popen(
+            ["socat", "PTY,link=%s,raw,echo=0" % self.port, "EXEC:'%s',pty,raw,echo=0" % cmd],
+            cwd=self.root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        end = time.monotonic() + 10
+        while not Path(self.port).exists():
+            if time.monotonic() > end or self.proc.poll() is not None:
+                raise RuntimeError("socat did not create %s" % self.port)
+            time.sleep(0.05)
+        time.sleep(0.3)     # let the interpreter reach its prompt
+
+    def close(self):
+        self.proc.terminate()
+        self.proc.wait(timeout=10)
+
+
+@pytest.fixture
+def openmv_device(tmp_path):
+    dev = VirtualDevice(tmp_path, [STUBS / "4.4", STUBS / "common"])
+    yield dev
+    dev.close()
+
+
+@pytest.fixture
+def bare_device(tmp_path):
+    dev = VirtualDevice(tmp_path, [])
+    yield dev
+    dev.close()
+
+
+def test_deploy_copies_everything_and_hashes_match(openmv_device):
+    lines = []
+    got = deploy.deploy(openmv_device.port, resume=True, out=lines.append)
+    root = openmv_device.root
+    staged = {p: deploy.sha256(root / p.lstrip("/")) for p in got}
+    assert got == staged                     # read back on the device = the files on its flash
+    expected = {"/main.py", "/models/force.json", "/models/terrain.json"}
+    expected |= {"/lib/" + p.name for p in (REPO / "board" / "lib").glob("*.py")}
+    assert expected <= set(got)
+    for task in ("force", "terrain"):
+        name, src = deploy.model_source(deploy.sidecars()[task])
+        assert got["/models/" + name] == deploy.sha256(src)
+    assert (root / "main.py").read_bytes() == (REPO / "board" / "main.py").read_bytes()
+    assert any("OpenMV 4.4.2" in line for line in lines)
+
+
+def test_deploy_mpy_keeps_main_py_and_removes_source_twins(openmv_device):
+    (openmv_device.root / "lib").mkdir()
+    (openmv_device.root / "lib" / "app.py").write_text("stale = 1\n")
+    got = deploy.deploy(openmv_device.port, mpy=True, resume=True, out=lambda s: None)
+    assert "/main.py" in got and "/lib/app.mpy" in got
+    assert not (openmv_device.root / "lib" / "app.py").exists()
+    head = (openmv_device.root / "lib" / "app.mpy").read_bytes()[:4]
+    assert head[:2] == b"M\x06"              # mpy v6 bytecode
+
+
+def test_not_openmv_firmware_is_named(bare_device):
+    with pytest.raises(deploy.DeployError, match="not OpenMV firmware"):
+        deploy.deploy(bare_device.port, resume=True, out=lambda s: None)
+
+
+def test_missing_port_is_named(tmp_path):
+    with pytest.raises(deploy.DeployError, match="does not exist"):
+        deploy.deploy(str(tmp_path / "ttyACM9"), resume=True)
+    with pytest.raises(deploy.DeployError, match="no port given"):
+        deploy.deploy("", resume=True)
+
+
+def test_old_firmware_and_full_flash_are_named(openmv_device, monkeypatch):
+    dev = deploy.Device(openmv_device.port, resume=True)
+    monkeypatch.setattr(deploy, "MIN_FIRMWARE", (4, 5, 0))
+    with pytest.raises(deploy.DeployError, match="oldest supported is 4.5.0"):
+        deploy.check_device(dev, 1)
+    monkeypatch.setattr(deploy, "MIN_FIRMWARE", (4, 4, 0))
+    with pytest.raises(deploy.DeployError, match="free; delete"):
+        deploy.check_device(dev, 1 << 60)
+
+
+def test_sidecar_without_model_file_is_named(tmp_path):
+    (tmp_path / "force.json").write_text('{"model": "nothere.tflite"}')
+    with pytest.raises(deploy.DeployError, match="nothere.tflite not found"):
+        deploy.model_source(tmp_path / "force.json")

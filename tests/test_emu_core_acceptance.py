@@ -1,0 +1,55 @@
+"""The OpenMV acceptance script runs unmodified under both firmware profiles."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from host_emulator import runner
+
+HERE = Path(__file__).resolve().parent
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+MODELS = SHARED / "reference_models" / "trace_paw"
+
+
+@pytest.fixture
+def flash(tmp_path):
+    if not MODELS.is_dir():
+        pytest.skip("reference models need ../shared/reference_models/trace_paw (absent)")
+    (tmp_path / "models").mkdir()
+    shutil.copy(MODELS / "Model_30x45_0.tflite", tmp_path / "models" / "force.tflite")
+    shutil.copy(MODELS / "audio_DNN16_16.tflite", tmp_path / "models" / "terrain.tflite")
+    shutil.copy(HERE / "scripts" / "acceptance_omv.py", tmp_path / "main.py")
+    return tmp_path
+
+
+def run(flash, firmware):
+    sent = bytearray()
+    res = runner.run(str(flash / "main.py"), firmware=firmware, flash=str(flash),
+                     on_tx=lambda data, t_us: sent.extend(data))
+    text = sent.replace(b"\xef\xbe\x0a\x00", b"").decode("latin-1")  # drop the binary packet
+    return res, dict(line.split(" ", 1) for line in text.replace("\r\n", "\n").split("\n") if line)
+
+
+@pytest.mark.parametrize("firmware,minor", [("4.4", "4"), ("4.6", "6")])
+def test_acceptance_script(flash, firmware, minor):
+    res, out = run(flash, firmware)
+    assert res.exit_code == 0, res.error
+    assert out["omv"] == "4 %s NICLAV H7 1024 NICLAV" % minor
+    assert out["sensor"] == "240 160 True 38400"
+    assert out["image"] == "45 30 128 2"
+    assert out["audio"] == "10 1024"
+    assert out["ulab"] == "36.0 36 8 36.0"
+    assert out["terrain"] == "6 1.000"
+    assert out["scheduled"] == "7"
+    assert out["gc"] == "True True"
+    assert out["done"] == "True"
+    assert res.summary["frames_captured"] == 3
+    assert res.summary["callbacks_delivered"] == 10
+
+
+def test_force_output_agrees_between_profiles(flash):
+    _, old = run(flash, "4.4")
+    _, new = run(flash, "4.6")
+    assert old["force"] == new["force"]
+    assert len(old["force"].split()) == 3

@@ -1,0 +1,80 @@
+"""The audio callback (board/lib/audio_ring.py, ``AudioRing.callback``) allocates nothing.
+
+Three checks: its bytecode builds no objects (no BUILD_*, no slicing, only the calls it
+needs); it runs through the emulator's real audio path (DMA timer -> scheduled task ->
+callback) for 2 device-seconds under ``micropython.heap_lock()``, where every modelled
+allocation raises; and tracemalloc sees no memory kept by its lines.
+"""
+import dis
+import os
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from host_emulator import boardlib, runtime, stimulus
+
+BOARD = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "board")
+
+
+def _ring(dev, blocks=16):
+    return boardlib.load("audio_ring", flash=BOARD, device=dev).AudioRing(blocks)
+
+
+def test_callback_bytecode_builds_no_objects():
+    ring = _ring(runtime.Device("4.4"))
+    code = ring.callback.__func__.__code__
+    ops = [ins for ins in dis.get_instructions(code)]
+    building = [ins.opname for ins in ops if ins.opname.startswith(("BUILD_", "BINARY_SLICE",
+                                                                    "STORE_SLICE", "FORMAT"))]
+    assert building == []
+    called = [ins.argval for ins in ops if ins.opname in ("LOAD_ATTR", "LOAD_METHOD")]
+    assert "ticks_us" in called and "schedule" in called
+    assert all(not isinstance(ins.argval, float) for ins in ops if ins.opname == "LOAD_CONST")
+
+
+@pytest.mark.parametrize("profile", ["4.4", "4.6"])
+def test_callback_runs_with_the_heap_locked(profile):
+    dev = runtime.Device(profile, stimulus=stimulus.parse("virtual:walk"))
+    runtime.set_device(dev)
+    ring = _ring(dev)
+    audio = boardlib.load("audio", flash=BOARD, device=dev)
+    mp = boardlib.load("micropython", flash=BOARD, device=dev)
+    woken = []
+    ring.wake = woken.append
+    ring.wake_at = 40
+    audio.init(channels=1, frequency=16000, gain_db=0)
+    audio.start_streaming(ring.callback)
+    mp.heap_lock()
+    try:
+        dev.wait_until(2_000_000)
+    finally:
+        mp.heap_unlock()
+    assert ring.written == 62 and dev.stats["callbacks_dropped"] == 0
+    assert woken == [0] and ring.wake_at == 0
+    # the ring holds exactly what the microphone delivered, block after block
+    want = dev.stimulus.audio(0, 16 * 512 * 4)
+    newest = (ring.written - 1) & 15
+    got = np.frombuffer(bytes(ring.raw), dtype="<i2").reshape(16, 512)[newest]
+    assert np.array_equal(got, want[512 * (ring.written - 1):512 * ring.written])
+
+
+def test_callback_keeps_no_memory():
+    dev = runtime.Device("4.4")
+    runtime.set_device(dev)
+    ring = _ring(dev)
+    pcm = bytearray(np.arange(512, dtype="<i2").tobytes())
+    ring.callback(pcm)
+    path = ring.callback.__func__.__code__.co_filename
+    tracemalloc.start()
+    try:
+        before = tracemalloc.take_snapshot()
+        for _ in range(200):
+            ring.callback(pcm)
+        after = tracemalloc.take_snapshot()
+    finally:
+        tracemalloc.stop()
+    only = [tracemalloc.Filter(True, path)]
+    diff = after.filter_traces(only).compare_to(before.filter_traces(only), "lineno")
+    assert sum(d.size_diff for d in diff) == 0, diff[:3]
+    assert ring.written == 201

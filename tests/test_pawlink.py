@@ -1,0 +1,352 @@
+"""pawlink client: decode CLI, MCAP recording (read back, crash safety), monitor capture,
+connection (hello, version check, reconnection) and the Foxglove server.
+
+The paw here is the board's own Link (board/lib/link.py through boardlib) writing into a
+recorded log or into a pseudo-terminal the test owns; tests/test_pawlink_emulator.py drives the
+real firmware over the emulator's pty.
+"""
+import base64
+import csv
+import json
+import os
+import select
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+import tty
+import zlib
+from pathlib import Path
+
+import pytest
+
+from tests.test_protocol import BytePort, board_link
+from tools import pawlink
+from tools.pawlink.monitor import capture
+from tools.pawlink.protocol import P
+from tools.pawlink.record import Recorder, read_mcap, record
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+PERIOD_US = 23_256
+
+
+def walk_log(n_force=200, corrupt_at=None):
+    """A serial log as the firmware writes it: hello, force at 43 Hz, terrain, status."""
+    port = BytePort()
+    link, _ = board_link(port)
+    t = link._ticks
+    link.hello(t, "1.2.3", "4.4", {"force": "ab" * 32, "terrain": "cd" * 8})
+    for k in range(n_force):
+        t = (t + PERIOD_US) % (1 << 30)
+        link.force(t, 0.01 * k, -0.02 * k, 5.0 + 0.1 * k)
+        if k % 50 == 49:
+            link.terrain(t, (t - 40_000) % (1 << 30), k // 50 % 6,
+                         [0.5 if i == k // 50 % 6 else 0.1 for i in range(6)])
+        if k % 43 == 42:
+            link.status(t, fps=43.0, frames=k + 1, heap_free=120_000, faults=0x8,
+                        fault_text="camera: timeout")
+    data = bytearray(port.out)
+    if corrupt_at is not None:
+        data[corrupt_at] ^= 0x40
+    return bytes(data)
+
+
+def test_decode_cli_writes_rows_and_reports_crc_errors(tmp_path):
+    log = tmp_path / "run.bin"
+    clean = walk_log()
+    log.write_bytes(walk_log(corrupt_at=len(clean) // 2))
+    out = tmp_path / "run.csv"
+    proc = subprocess.run([PY, "-m", "tools.pawlink", "decode", str(log), "--csv", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(out.open()))
+    kinds = [r["type"] for r in rows]
+    assert kinds.count("hello") == 1 and kinds.count("terrain") == 4
+    assert kinds.count("force") + kinds.count("status") == 200 + 4 - 1     # one lost to the flip
+    assert "1 CRC errors" in proc.stderr and "1 sequence gaps (1 messages lost)" in proc.stderr
+    header = list(rows[0])
+    assert header[:3] == ["type", "seq", "t_us"]
+    assert {"fx", "fy", "fz", "label", "p_gravel", "p_grass", "heap_free", "faults"} <= set(header)
+    terrain = next(r for r in rows if r["type"] == "terrain")
+    assert terrain["label"] == "gravel" and float(terrain["p_gravel"]) == pytest.approx(0.5)
+    status = next(r for r in rows if r["type"] == "status")
+    assert status["fault_names"] == "camera" and status["heap_free"] == "120000"
+    force = [r for r in rows if r["type"] == "force"][10]
+    assert float(force["fz"]) == pytest.approx(6.0, abs=1e-5)
+
+
+def test_decode_cli_names_a_missing_file(tmp_path):
+    proc = subprocess.run([PY, "-m", "tools.pawlink", "decode", str(tmp_path / "nope.bin")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "no such log file" in proc.stderr and "nope.bin" in proc.stderr
+
+
+def test_record_from_log_reads_back_every_force_intact(tmp_path):
+    log = tmp_path / "run.bin"
+    log.write_bytes(walk_log())
+    out = tmp_path / "run.mcap"
+    counts = record(pawlink.open(str(log)), out, frame_id="lf_foot", csv_path=tmp_path / "r.csv")
+    assert counts == {"hello": 1, "force": 200, "terrain": 4, "status": 4}
+    from mcap_ros2.reader import read_ros2_messages
+    forces = [m for m in read_ros2_messages(str(out)) if m.channel.topic == "/paw/force"]
+    assert len(forces) == 200
+    for k, m in enumerate(forces):
+        w = m.ros_msg.wrench
+        assert (w.force.x, w.force.y, w.force.z) == pytest.approx(
+            (0.01 * k, -0.02 * k, 5.0 + 0.1 * k), abs=1e-5)
+        assert (w.torque.x, w.torque.y, w.torque.z) == (0, 0, 0)
+        assert m.ros_msg.header.frame_id == "lf_foot"
+        assert m.schema.name == "geometry_msgs/msg/WrenchStamped"
+    terrain = [m.ros_msg for m in read_ros2_messages(str(out)) if m.channel.topic == "/paw/terrain"]
+    assert terrain[1].results[0].class_id == "concrete"
+    assert terrain[1].results[0].score == pytest.approx(0.5)
+    diag = [m.ros_msg for m in read_ros2_messages(str(out)) if m.channel.topic == "/diagnostics"]
+    values = {kv.key: kv.value for kv in diag[0].status[0].values}
+    assert diag[0].status[0].level == 2 and values["heap_free"] == "120000"
+    assert sum(1 for _ in csv.DictReader((tmp_path / "r.csv").open())) == 209
+
+
+def test_killed_recorder_leaves_a_readable_file(tmp_path):
+    out = tmp_path / "killed.mcap"
+    script = (
+        "import os, signal, sys\n"
+        "from tools.pawlink.decoder import decode_bytes\n"
+        "from tools.pawlink.record import Recorder\n"
+        "from tests.test_pawlink import walk_log\n"
+        "msgs, _ = decode_bytes(walk_log(3000))\n"
+        "rec = Recorder(sys.argv[1], chunk_kib=4)\n"
+        "for m in msgs: rec.write(m)\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n")
+    proc = subprocess.run([PY, "-c", script, str(out)], cwd=ROOT, timeout=120)
+    assert proc.returncode == -signal.SIGKILL
+    forces = [msg for topic, msg, _ in read_mcap(out) if topic == "/paw/force"]
+    assert 2800 < len(forces) < 3000                   # all but the last, unfinished chunk
+    assert [round(f.wrench.force.z, 3) for f in forces] == \
+        [round(5.0 + 0.1 * k, 3) for k in range(len(forces))]
+
+
+def test_monitor_capture_of_a_log_shows_force_terrain_and_health(tmp_path):
+    log = tmp_path / "run.bin"
+    log.write_bytes(walk_log(corrupt_at=300))
+    text = capture(pawlink.open(str(log)), duration=0)
+    assert "fw 1.2.3" in text and "profile 4.4" in text
+    assert "fz  +24.90" in text and any(c in text for c in "▁▂▃▄▅▆▇█")
+    assert "terrain  snow" in text and "snow 0.50" in text and "sand 0.10" in text
+    assert "CRC 1" in text and "sequence gaps 1" in text and "heap free  120000 B" in text and "camera" in text
+    assert "43.0 FPS device, 43.0 Hz force messages" in text
+
+
+class PtyDevice:
+    """The device end of a pseudo-terminal, reached through a symlink that can move.
+
+    ``unplug()`` closes the pty (the client's reads fail as when the cable is pulled);
+    ``plug()`` makes a new one and points the symlink at it, as udev does for
+    /dev/serial/by-id names. The board Link writes into it and answers requests.
+    """
+
+    def __init__(self, path, version=None):
+        self.path = Path(path)
+        self.master = None
+        self.version = version
+        self._lock = threading.Lock()
+        self.plug()
+
+    def plug(self):
+        with self._lock:
+            self.master, self._slave = os.openpty()
+            tty.setraw(self._slave)
+            os.set_blocking(self.master, False)
+            tmp = self.path.with_suffix(".new")
+            tmp.unlink(missing_ok=True)
+            tmp.symlink_to(os.ttyname(self._slave))
+            os.replace(tmp, self.path)
+
+    def unplug(self):
+        with self._lock:
+            os.close(self.master)
+            os.close(self._slave)
+            self.master = None
+
+    # the port interface Link uses
+    def write(self, buf):
+        data = bytearray(buf)
+        if self.version is not None:
+            data[2] = self.version
+            struct.pack_into("<I", data, len(data) - 4, zlib.crc32(data[2:-4]))
+        with self._lock:
+            if self.master is None:
+                return None             # unplugged: USB_VCP takes nothing
+            try:
+                return os.write(self.master, data)
+            except BlockingIOError:
+                return None
+
+    def any(self):
+        with self._lock:
+            return self.master is not None and bool(select.select([self.master], [], [], 0)[0])
+
+    def read(self, n):
+        with self._lock:
+            try:
+                return os.read(self.master, n) if self.master is not None else None
+            except OSError:
+                return None
+
+
+def run_device(link, stop, period_s=0.004):
+    """The firmware's link duties: hello at boot and on request, force every frame."""
+    t = link._ticks
+    link.hello(t, "1.2.3", "4.4", {"force": "ab" * 32})
+    while not stop.is_set():
+        t = (t + PERIOD_US) % (1 << 30)
+        if link.poll_request() == P.REQ_HELLO:
+            link.hello(t, "1.2.3", "4.4", {"force": "ab" * 32})
+        link.force(t, 0.0, 0.0, 1.0)
+        time.sleep(period_s)
+
+
+def test_reconnects_after_unplug_and_keeps_counters(tmp_path):
+    dev = PtyDevice(tmp_path / "ttyPAW")
+    link, _ = board_link(dev)
+    stop = threading.Event()
+    thread = threading.Thread(target=run_device, args=(link, stop), daemon=True)
+    thread.start()
+    conn = pawlink.Connection(str(dev.path), hello_timeout=5, reconnect_timeout=10)
+    seqs, t0 = [], time.monotonic()
+    try:
+        for msg in conn.messages(duration=20):
+            seqs.append(msg.seq)
+            if len(seqs) == 100:
+                dev.unplug()
+                time.sleep(0.3)                 # messages sent now are lost
+                dev.plug()
+            if conn.reconnects and len(seqs) > 300:
+                break
+    finally:
+        stop.set()
+        thread.join(2)
+        conn.close()
+    assert conn.reconnects == 1
+    assert time.monotonic() - t0 < 20
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
+    assert conn.stats.seq_gaps >= 1
+    missing = seqs[-1] - seqs[0] + 1 - len(seqs)
+    assert conn.stats.lost == missing >= link.dropped > 20     # 0.3 s unplugged at 250 Hz
+    assert conn.stats.crc_errors <= 1 and conn.stats.restarts == 0
+    assert conn.clock.ready and conn.clock.samples == len(seqs)
+
+
+def test_version_mismatch_is_named(tmp_path):
+    dev = PtyDevice(tmp_path / "ttyPAW", version=P.VERSION + 1)
+    link, _ = board_link(dev)
+    stop = threading.Event()
+    thread = threading.Thread(target=run_device, args=(link, stop), daemon=True)
+    thread.start()
+    try:
+        with pytest.raises(pawlink.ProtocolMismatch, match="version %d, this pawlink speaks "
+                           "version %d" % (P.VERSION + 1, P.VERSION)):
+            for _ in pawlink.open(str(dev.path), hello_timeout=5):
+                pass
+    finally:
+        stop.set()
+        thread.join(2)
+
+
+def test_silent_port_gives_a_clear_no_hello_error(tmp_path):
+    dev = PtyDevice(tmp_path / "ttyPAW")
+    t0 = time.monotonic()
+    with pytest.raises(pawlink.NoHello, match="no hello from .*ttyPAW within 0.5 s"):
+        next(iter(pawlink.open(str(dev.path), hello_timeout=0.5)))
+    assert time.monotonic() - t0 < 3
+    dev.unplug()
+
+
+def _ws_client(port):
+    """A minimal WebSocket client (RFC 6455) for the foxglove.websocket.v1 subprotocol."""
+    sock = socket.create_connection(("127.0.0.1", port), timeout=5)
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(("GET / HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\n"
+                  "Connection: Upgrade\r\nSec-WebSocket-Key: %s\r\nSec-WebSocket-Version: 13\r\n"
+                  "Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n" % (port, key)).encode())
+    head = b""
+    while b"\r\n\r\n" not in head:
+        head += sock.recv(1)
+    assert b" 101 " in head.split(b"\r\n")[0]
+    return sock
+
+
+def _ws_recv(sock):
+    def exact(n):
+        out = b""
+        while len(out) < n:
+            chunk = sock.recv(n - len(out))
+            assert chunk
+            out += chunk
+        return out
+    b0, b1 = exact(2)
+    n = b1 & 0x7F
+    if n == 126:
+        n = struct.unpack(">H", exact(2))[0]
+    elif n == 127:
+        n = struct.unpack(">Q", exact(8))[0]
+    return b0 & 0x0F, exact(n)
+
+
+def _ws_send_text(sock, text):
+    data, mask = text.encode(), os.urandom(4)
+    head = bytes([0x81, 0x80 | 126]) + struct.pack(">H", len(data)) if len(data) > 125 else \
+        bytes([0x81, 0x80 | len(data)])
+    sock.sendall(head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
+
+
+def test_serve_publishes_force_on_a_foxglove_websocket(tmp_path):
+    from tools.pawlink.serve import serve
+    dev = PtyDevice(tmp_path / "ttyPAW")
+    link, _ = board_link(dev)
+    stop = threading.Event()
+    thread = threading.Thread(target=run_device, args=(link, stop), daemon=True)
+    thread.start()
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    result = {}
+    server = threading.Thread(target=lambda: result.setdefault(
+        "n", serve(pawlink.open(str(dev.path)), port=port, duration=4, announce=lambda s: None)))
+    server.start()
+    try:
+        for _ in range(50):
+            try:
+                sock = _ws_client(port)
+                break
+            except OSError:
+                time.sleep(0.05)
+        channels = {}
+        deadline = time.monotonic() + 4
+        while "/paw/force" not in channels and time.monotonic() < deadline:
+            op, data = _ws_recv(sock)
+            if op == 1 and json.loads(data).get("op") == "advertise":
+                for ch in json.loads(data)["channels"]:
+                    channels[ch["topic"]] = ch
+        force = channels["/paw/force"]
+        assert force["schemaName"] == "geometry_msgs/msg/WrenchStamped"
+        assert force["encoding"] == "json"
+        _ws_send_text(sock, json.dumps({"op": "subscribe",
+                                        "subscriptions": [{"id": 7, "channelId": force["id"]}]}))
+        while True:
+            op, data = _ws_recv(sock)
+            if op == 2 and data[0] == 1:
+                sub_id, _ = struct.unpack_from("<IQ", data, 1)
+                body = json.loads(data[13:])
+                break
+        assert sub_id == 7 and body["wrench"]["force"]["z"] == 1.0
+        assert body["header"]["frame_id"] == "paw" and body["wrench"]["torque"]["x"] == 0.0
+        sock.close()
+    finally:
+        server.join(10)
+        stop.set()
+        thread.join(2)
+    assert result["n"] > 20

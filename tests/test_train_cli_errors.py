@@ -1,0 +1,81 @@
+"""A malformed dataset stops `python -m tools.train` with the file and row, not a traceback."""
+import csv
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tools.dataset import DatasetWriter
+from tools.train.__main__ import main
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _dataset(root):
+    rng = np.random.default_rng(0)
+    with DatasetWriter(root, {"source": "rig", "unit_seed": 0}) as w:
+        for i in range(3):
+            w.add_frame(1000 + 23256 * i, rng.integers(0, 256, (160, 240), dtype=np.uint8),
+                        1.0, 2.0, 30.0, 0.0, 0.0, 0.0)
+        for terrain in ("gravel", "sand"):
+            w.add_clip(terrain, rng.integers(-500, 500, 16000).astype(np.int16))
+    return root
+
+
+def _edit_csv(path, row, column, value):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    rows[row][rows[0].index(column)] = value
+    with open(path, "w", newline="") as f:
+        csv.writer(f, lineterminator="\n").writerows(rows)
+
+
+def _run(capsys, root, cmd="force"):
+    rc = main([cmd, "--data", str(root), "--models", str(root) + "_models", "--reports", str(root) + "_reports"])
+    err = capsys.readouterr().err
+    return rc, err
+
+
+def test_nan_force_names_file_row_and_field(tmp_path, capsys):
+    root = _dataset(tmp_path / "d")
+    _edit_csv(root / "frames.csv", 2, "fz", "nan")
+    rc, err = _run(capsys, root)
+    assert rc == 2
+    assert "frames.csv: row 2, field fz" in err and "Traceback" not in err
+    assert not os.path.exists(str(root) + "_models")
+
+
+def test_missing_frame_file_names_the_row(tmp_path, capsys):
+    root = _dataset(tmp_path / "d")
+    os.remove(root / "frames" / "000001.png")
+    rc, err = _run(capsys, root, "terrain")
+    assert rc == 2 and "frames.csv: row 2" in err and "000001.png" in err
+
+
+def test_unknown_terrain_label_names_the_row(tmp_path, capsys):
+    root = _dataset(tmp_path / "d")
+    _edit_csv(root / "clips.csv", 1, "terrain", "ice")
+    rc, err = _run(capsys, root, "all")
+    assert rc == 2 and "clips.csv: row 1, field terrain" in err and "'ice'" in err
+
+
+def test_the_real_cli_prints_one_line_and_exits_2(tmp_path):
+    root = _dataset(tmp_path / "d")
+    _edit_csv(root / "frames.csv", 3, "fx", "oops")
+    p = subprocess.run([sys.executable, "-m", "tools.train", "force", "--data", str(root)],
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert p.stderr.strip().splitlines()[-1].startswith("error: bad dataset:")
+    assert "row 3, field fx: not a number ('oops')" in p.stderr
+
+
+def test_grid_and_calibrate_report_bad_datasets_too(tmp_path, capsys):
+    root = _dataset(tmp_path / "d")
+    os.remove(root / "manifest.json")
+    assert main(["grid", "--data", str(root)]) == 2
+    assert "manifest missing" in capsys.readouterr().err
+    assert main(["calibrate", "--data", str(root), "--out", str(tmp_path / "o")]) == 2
+    assert "manifest missing" in capsys.readouterr().err

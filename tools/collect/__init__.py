@@ -1,0 +1,1 @@
+"""Data-collection rig: synchronised force/torque, pose, paw camera and microphone into the dataset format."""

@@ -1,0 +1,285 @@
+"""Deploy the firmware to a Nicla Vision running OpenMV: ``make deploy PORT=/dev/ttyACM0 [MPY=1]``.
+
+Steps: check the device (OpenMV firmware, a version a profile supports, free flash), copy
+``main.py``, ``lib/*`` (``.mpy`` from ``mpy-cross -march=armv7emsp`` with ``--mpy``; ``main.py``
+stays source), the model sidecars and their model files with the real ``mpremote``, verify each
+file by SHA-256 computed on the device, soft-reset and print the device's hello message.
+
+The flash layout is ``docs/architecture.md``'s: ``/main.py``, ``/lib/<name>``, ``/models/<task>.json``
+and the model file each sidecar names. :func:`stage` writes that layout to a host folder; it is
+what ``tools.budget`` measures too. ``--resume`` skips mpremote's soft reset on connect (needed
+for the unix-port virtual device, which exits on soft reset; ``feasibility.md`` section 3) and
+then ends without the final reset.
+"""
+import argparse
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+TASKS = ("force", "terrain")
+#: Oldest firmware each profile supports (host_emulator/profiles.py, docs/deploy.md).
+MIN_FIRMWARE = (4, 4, 0)
+MPY_CROSS = [str(Path(sys.executable).parent / "mpy-cross")]
+
+
+class DeployError(RuntimeError):
+    """A deploy problem with a message that says what to do."""
+
+
+# -- the flash image ---------------------------------------------------------------------
+def sidecars(models=None):
+    """``{task: Path}``: ``models/<task>.json``, else the reference sidecar for that task."""
+    models = Path(models or REPO / "models")
+    found = {}
+    for task in TASKS:
+        for path in (models / ("%s.json" % task), models / "reference" / ("%s.json" % task)):
+            if path.is_file():
+                found[task] = path
+                break
+    return found
+
+
+def model_source(sidecar_path):
+    """(flash name, host path) of the model a sidecar names (``source`` wins over ``model``)."""
+    try:
+        meta = json.loads(Path(sidecar_path).read_text())
+        name = meta["model"]
+    except (OSError, ValueError, KeyError) as e:
+        raise DeployError("%s: cannot read field 'model' (%s)" % (sidecar_path, e))
+    if "source" in meta:
+        src = (REPO / meta["source"]).resolve()
+    else:
+        src = Path(sidecar_path).parent / name
+    if not src.is_file():
+        raise DeployError("%s: model file %s not found" % (sidecar_path, src))
+    return name, src
+
+
+def compile_mpy(src, dst):
+    """``mpy-cross -march=armv7emsp`` (Cortex-M7 with single-precision FPU); raises on error."""
+    out = subprocess.run(MPY_CROSS + ["-march=armv7emsp", "-o", str(dst), str(src)],
+                         capture_output=True, text=True)
+    if out.returncode:
+        raise DeployError("mpy-cross %s: %s" % (src, (out.stderr or out.stdout).strip()))
+
+
+def stage(out, board=None, models=None, mpy=False, chosen=None):
+    """Write the flash image into ``out``; return ``[(flash path, host file)]`` in copy order."""
+    board = Path(board or REPO / "board")
+    out = Path(out)
+    if not (board / "main.py").is_file():
+        raise DeployError("%s: no main.py" % board)
+    (out / "lib").mkdir(parents=True, exist_ok=True)
+    (out / "models").mkdir(exist_ok=True)
+    files = []
+    shutil.copyfile(board / "main.py", out / "main.py")
+    files.append(("/main.py", out / "main.py"))
+    for src in sorted((board / "lib").glob("*.py")):
+        if mpy:
+            dst = out / "lib" / (src.stem + ".mpy")
+            compile_mpy(src, dst)
+        else:
+            dst = out / "lib" / src.name
+            shutil.copyfile(src, dst)
+        files.append(("/lib/" + dst.name, dst))
+    config = board / "config.json"
+    if config.is_file():
+        shutil.copyfile(config, out / "config.json")
+        files.append(("/config.json", out / "config.json"))
+    for task, path in sorted((sidecars(models) if chosen is None else chosen).items()):
+        name, src = model_source(path)
+        shutil.copyfile(src, out / "models" / name)
+        shutil.copyfile(path, out / "models" / ("%s.json" % task))
+        files.append(("/models/" + name, out / "models" / name))
+        files.append(("/models/%s.json" % task, out / "models" / ("%s.json" % task)))
+    return files
+
+
+def sha256(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# -- the device --------------------------------------------------------------------------
+class Device:
+    """mpremote (the real CLI, as a subprocess) on one serial port."""
+
+    def __init__(self, port, resume=False, timeout=60):
+        self.port = port
+        self.resume = resume
+        self.timeout = timeout
+
+    def run(self, *commands):
+        """Run mpremote commands (lists of words, chained with ``+``); return stdout."""
+        argv = [sys.executable, "-m", "mpremote", "connect", self.port]
+        if self.resume:
+            argv.append("resume")
+        for i, cmd in enumerate(commands):
+            argv += (["+"] if i else []) + list(cmd)
+        try:
+            out = subprocess.run(argv, capture_output=True, text=True, timeout=self.timeout)
+        except subprocess.TimeoutExpired:
+            raise DeployError("%s: no answer from the device within %d s (is another program "
+                              "such as OpenMV IDE using it?)" % (self.port, self.timeout))
+        text = out.stdout + out.stderr
+        if out.returncode:
+            if re.search(r"could not (open|exclusively lock)|Device or resource busy|"
+                         r"Resource temporarily unavailable", text):
+                raise DeployError("%s is busy: close OpenMV IDE, serial monitors or other "
+                                  "mpremote sessions and retry" % self.port)
+            if re.search(r"failed to access|No such file|could not enter raw repl", text,
+                         re.I):
+                raise DeployError("%s: cannot talk to a MicroPython REPL there (%s)"
+                                  % (self.port, text.strip().splitlines()[-1]))
+            raise DeployError("mpremote %s failed: %s" % (" ".join(argv[4:]), text.strip()))
+        return out.stdout
+
+    def eval_json(self, code):
+        """exec ``code`` on the device; its last printed line is JSON."""
+        out = self.run(["exec", code]).strip().splitlines()
+        try:
+            return json.loads(out[-1])
+        except (IndexError, ValueError):
+            raise DeployError("unexpected answer from the device: %r" % "\n".join(out))
+
+
+PROBE = """
+import sys, os, json
+r = {"impl": sys.implementation.name, "omv": None}
+try:
+    import omv
+    r["omv"] = [omv.version_major, omv.version_minor, omv.version_patch]
+    r["board"] = omv.board_type()
+except ImportError:
+    pass
+try:
+    s = os.statvfs("/")
+    r["free"] = s[0] * s[4]
+except (AttributeError, OSError):
+    r["free"] = None
+print(json.dumps(r))
+"""
+
+HASH = """
+import hashlib, binascii, json
+r = {}
+for p in %r:
+    h = hashlib.sha256()
+    try:
+        with open(p, "rb") as f:
+            while True:
+                b = f.read(512)
+                if not b:
+                    break
+                h.update(b)
+        r[p] = binascii.hexlify(h.digest()).decode()
+    except OSError:
+        r[p] = None
+print(json.dumps(r))
+"""
+
+
+def check_device(dev, need_bytes):
+    """Raise DeployError unless the device runs OpenMV >= MIN_FIRMWARE with room for the files."""
+    info = dev.eval_json(PROBE)
+    if info["impl"] != "micropython":
+        raise DeployError("%s runs %s, not MicroPython" % (dev.port, info["impl"]))
+    if info["omv"] is None:
+        raise DeployError("%s runs MicroPython without the 'omv' module: not OpenMV firmware. "
+                          "Flash OpenMV %d.%d.%d or newer first (docs/deploy.md)"
+                          % ((dev.port,) + MIN_FIRMWARE))
+    version = tuple(info["omv"])
+    if version < MIN_FIRMWARE:
+        raise DeployError("%s runs OpenMV %s; the oldest supported is %s (profile 4.4). "
+                          "Update the firmware first (docs/deploy.md)"
+                          % (dev.port, ".".join(map(str, version)),
+                             ".".join(map(str, MIN_FIRMWARE))))
+    if info["free"] is not None and info["free"] < need_bytes:
+        raise DeployError("the files need %d bytes but the device's flash has %d free; delete "
+                          "old files from it" % (need_bytes, info["free"]))
+    return info
+
+
+def device_dirs(files):
+    return sorted({p.rsplit("/", 1)[0] for p, _ in files if p.count("/") > 1})
+
+
+def deploy(port, mpy=False, resume=False, board=None, models=None, out=print):
+    """Deploy to ``port``; return ``{flash path: sha256}`` read back from the device."""
+    if not port:
+        raise DeployError("no port given: make deploy PORT=/dev/ttyACM0")
+    if not port.startswith("socket://") and not os.path.exists(port):
+        raise DeployError("%s does not exist: is the Nicla Vision plugged in (and is this the "
+                          "right port? try 'python -m mpremote devs')" % port)
+    dev = Device(port, resume=resume)
+    with tempfile.TemporaryDirectory() as tmp:
+        files = stage(tmp, board=board, models=models, mpy=mpy)
+        need = sum(Path(f).stat().st_size for _, f in files)
+        info = check_device(dev, need)
+        out("device: OpenMV %s on %s, %s bytes free; copying %d files (%d bytes)"
+            % (".".join(map(str, info["omv"])), port, info["free"], len(files), need))
+        mkdirs = "import os\nfor d in %r:\n    try:\n        os.mkdir(d)\n    except OSError:\n" \
+                 "        pass\n" % device_dirs(files)
+        commands = [["exec", mkdirs], ["exec", _remove_twins(files, ".py" if mpy else ".mpy")]]
+        commands += [["fs", "cp", str(f), ":" + p] for p, f in files]
+        dev.run(*commands)
+        want = {p: sha256(f) for p, f in files}
+    got = dev.eval_json(HASH % sorted(want))
+    bad = [p for p in want if got.get(p) != want[p]]
+    if bad:
+        raise DeployError("hash mismatch on the device for %s" % ", ".join(bad))
+    out("verified %d files by sha256 on the device" % len(want))
+    if not resume:
+        out(hello(port))
+    return got
+
+
+def _remove_twins(files, ext):
+    """Device code that removes /lib files whose other form (.py vs .mpy) would shadow ours."""
+    names = [p for p, _ in files if p.startswith("/lib/")]
+    twins = [n.rsplit(".", 1)[0] + ext for n in names]
+    return "import os\nfor p in %r:\n    try:\n        os.remove(p)\n    except OSError:\n" \
+           "        pass\n" % twins
+
+
+def hello(port, wait_s=5.0):
+    """Soft-reset the board so main.py boots, and describe its first hello message."""
+    import serial
+    from tools.pawlink.decoder import Decoder
+
+    with serial.Serial(port, 115200, timeout=0.2) as ser:
+        ser.write(b"\x03\x03\x04")  # interrupt, then soft reset: main.py starts
+        dec = Decoder()
+        end = time.monotonic() + wait_s
+        while time.monotonic() < end:
+            for msg in dec.feed(ser.read(4096)):
+                if msg.kind == "hello":
+                    return "hello: %s" % ", ".join("%s=%s" % kv for kv in msg.fields.items())
+    return "no hello message within %.0f s after the soft reset (see the board's LED and " \
+           "python -m tools.pawlink)" % wait_s
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m tools.deploy", description=__doc__.split("\n")[0])
+    ap.add_argument("--port", required=True, help="serial port of the board, e.g. /dev/ttyACM0")
+    ap.add_argument("--mpy", action="store_true", help="copy lib/ as .mpy (mpy-cross armv7emsp)")
+    ap.add_argument("--resume", action="store_true",
+                    help="do not soft-reset on connect or at the end (virtual device)")
+    args = ap.parse_args(argv)
+    try:
+        deploy(args.port, mpy=args.mpy, resume=args.resume)
+    except DeployError as e:
+        print("deploy: error: %s" % e, file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,328 @@
+"""`make emulate`: the firmware on the virtual paw, decoded live and scored against the truth.
+
+    python -m tools.emulate --firmware 4.4 --seconds 20 [--stimulus virtual:walk] [--png PATH]
+
+Runs ``board/main.py`` under the emulator (``host_emulator.runner.run``) on a staged flash
+(``stage``: the repository's models, or the published reference models when no trained model
+is there yet, which the output says), decodes the link bytes as they come with
+``tools.pawlink.decoder.Decoder``, shows force and terrain next to the ground truth, then prints
+a summary and writes ``reports/emulate.png``. The scoring (``score``) is shared with the
+firmware tests and benchmark.
+"""
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+
+import numpy as np
+
+from host_emulator import boardlib, runner
+from tools.pawlink.decoder import Decoder
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MODELS = os.path.join(REPO, "models")
+MATCH_US = 60000            # an impact message belongs to the true onset within 60 ms
+
+
+def probe_terrain_contract():
+    """A sidecar that runs the published audio model on this project's features.
+
+    The published model was trained on other features (``docs/model_contract.md``), so its
+    labels are meaningless here; the probe only exercises the terrain path (detector, MFCC,
+    inference, message, latency) until a trained ``models/terrain.tflite`` exists."""
+    with open(os.path.join(MODELS, "reference", "terrain.json")) as f:
+        contract = json.load(f)
+    mfcc = boardlib.load("mfcc", flash=os.path.join(REPO, "board"))
+    features = dict(mfcc.DEFAULTS, mel="htk-linear-hz", log="10log10", dct="ortho",
+                    standardise={"mean": [0.0] * 13, "std": [1.0] * 13})
+    contract["features"] = features
+    contract["provenance"] = {"probe": "published audio model under project features; "
+                                       "labels meaningless"}
+    return contract
+
+
+def stage(dest, config=None, models=MODELS, reference=True, probe=True):
+    """Write a flash folder for ``board/main.py`` into ``dest``; return (dest, notes).
+
+    ``config``: a dict written as ``/config.json``. For a task whose ``<task>.tflite`` and
+    ``<task>.json`` are not in ``models`` the published reference sidecar
+    (``models/reference/<task>.json``) and the model it names (``source``) are used instead
+    when ``reference`` is true; for terrain, whose published model the firmware rejects,
+    ``probe`` swaps in :func:`probe_terrain_contract`. ``notes`` says what each task got.
+    """
+    runner.stage_flash(dest)
+    flash_models = os.path.join(dest, "models")
+    for name in os.listdir(flash_models):
+        os.remove(os.path.join(flash_models, name))
+    notes = []
+    for task in ("force", "terrain"):
+        side = os.path.join(models, task + ".json")
+        if os.path.exists(side):
+            with open(side) as f:
+                model = json.load(f)["model"]
+            shutil.copy2(side, flash_models)
+            if os.path.exists(os.path.join(models, model)):
+                shutil.copy2(os.path.join(models, model), flash_models)
+            notes.append("%s: trained model models/%s" % (task, model))
+            continue
+        ref = os.path.join(MODELS, "reference", task + ".json")
+        if not reference:
+            notes.append("%s: no model" % task)
+            continue
+        with open(ref) as f:
+            contract = json.load(f)
+        src = os.path.join(REPO, contract["source"])
+        note = "%s: no trained model yet; published reference %s" % (task, contract["model"])
+        if task == "terrain" and probe:
+            contract = probe_terrain_contract()
+            note += (" under a probe sidecar with this project's features (the published "
+                     "features are not supported): its labels are meaningless")
+        with open(os.path.join(flash_models, task + ".json"), "w") as f:
+            json.dump(contract, f, indent=1)
+        if os.path.exists(src):
+            shutil.copy2(src, os.path.join(flash_models, contract["model"]))
+            notes.append(note)
+        else:
+            notes.append("%s: no trained model and %s is absent" % (task, contract["source"]))
+    if config is not None:
+        with open(os.path.join(dest, "config.json"), "w") as f:
+            json.dump(config, f)
+    return dest, notes
+
+
+class Recorder:
+    """``on_tx`` sink: decodes the link bytes as they arrive and keeps every message."""
+
+    def __init__(self, live=None):
+        self.decoder = Decoder()
+        self.messages = []
+        self.live = live
+
+    def __call__(self, data, t_us):
+        for msg in self.decoder.feed(bytes(data)):
+            self.messages.append(msg)
+            if self.live is not None:
+                self.live.update(msg)
+
+    def of(self, kind):
+        return [m for m in self.messages if m.kind == kind]
+
+
+def run(firmware="4.4", seconds=20.0, stimulus="virtual:walk", config=None, live=None,
+        flash=None):
+    """Run the firmware; return (RunResult, Recorder, notes)."""
+    tmp = None
+    notes = []
+    if flash is None:
+        tmp = tempfile.TemporaryDirectory(prefix="paw-emulate-")
+        flash, notes = stage(tmp.name, config)
+    rec = Recorder(live)
+    truth = tempfile.NamedTemporaryFile(prefix="paw-truth-", suffix=".csv", delete=False)
+    truth.close()
+    try:
+        result = runner.run(os.path.join(flash, "main.py"), firmware=firmware, seconds=seconds,
+                            flash=flash, stimulus=stimulus, truth=truth.name, on_tx=rec)
+    finally:
+        os.remove(truth.name)
+        if tmp is not None:
+            tmp.cleanup()
+    rec.decoder.feed(b"", final=True)
+    return result, rec, notes
+
+
+def score(result, rec):
+    """Figures of one run: force MAE vs truth, impacts, latency, terrain accuracy, load."""
+    out = {}
+    rows = getattr(result.device, "truth", None) or []
+    forces = rec.of("force")
+    if forces and rows:
+        t_truth = np.array([r["t_us"] for r in rows], dtype=np.int64)
+        truth = np.array([[r["fx"], r["fy"], r["fz"]] for r in rows])
+        t_est = np.array([m.t_device_us for m in forces], dtype=np.int64)
+        est = np.array([[m.fx, m.fy, m.fz] for m in forces])
+        idx = np.clip(np.searchsorted(t_truth, t_est), 0, len(t_truth) - 1)
+        prev = np.clip(idx - 1, 0, len(t_truth) - 1)
+        idx = np.where(np.abs(t_truth[prev] - t_est) < np.abs(t_truth[idx] - t_est), prev, idx)
+        err = est - truth[idx]
+        out["force_messages"] = len(forces)
+        out["force_mae_n"] = [round(float(v), 3) for v in np.mean(np.abs(err), axis=0)]
+        out["force_mag_mae_n"] = round(float(np.mean(np.abs(
+            np.linalg.norm(est, axis=1) - np.linalg.norm(truth[idx], axis=1)))), 3)
+        out["force_series"] = (t_est, est, t_truth, truth)
+    end_us = result.device.now_us()
+    hello = rec.of("hello")
+    start_us = hello[0].t_device_us if hello else end_us     # listening from the first hello
+    impacts = [(t, k) for t, k in result.device.stimulus.impacts()
+               if start_us <= t < end_us - 150000] if result.device.stimulus else []
+    terr = rec.of("terrain")
+    used, matched = set(), []
+    for t, kind in impacts:
+        best = None
+        for i, m in enumerate(terr):
+            if i not in used and abs(m.impact_t_us - t) <= MATCH_US:
+                if best is None or abs(m.impact_t_us - t) < abs(terr[best].impact_t_us - t):
+                    best = i
+        if best is not None:
+            used.add(best)
+            matched.append((t, kind, terr[best]))
+    out["impacts_true"] = len(impacts)
+    out["impacts_detected"] = len(matched)
+    out["impacts_missed"] = len(impacts) - len(matched)
+    out["impacts_false"] = len([i for i, m in enumerate(terr)
+                                if i not in used and start_us <= m.impact_t_us < end_us - 150000])
+    if matched:
+        lat = np.array([(m.t_device_us - t) / 1000.0 for t, _, m in matched])
+        out["latency_ms_mean"] = round(float(lat.mean()), 1)
+        out["latency_ms_max"] = round(float(lat.max()), 1)
+        out["terrain_accuracy"] = round(float(np.mean([m.label == k for _, k, m in matched])), 3)
+    out["terrain_series"] = (impacts, matched)
+    status = rec.of("status")
+    s = result.summary
+    out["frames_captured"] = s["frames_captured"]
+    out["frames_dropped"] = s["frames_dropped"]
+    out["audio_callbacks_dropped"] = s["callbacks_dropped"]
+    out["mcu_load"] = s["busy_fraction"]
+    out["heap_peak_bytes"] = s["heap_peak_bytes"]
+    if status:
+        last = status[-1]
+        out["status_last"] = {k: last.fields[k] for k in (
+            "fps", "frames", "frames_dropped", "audio_blocks", "audio_dropped", "impacts",
+            "heap_free", "loop_errors", "faults", "fault_text", "fault_names")}
+        out["heap_free_min"] = min(m.heap_free for m in status)
+    if hello:
+        out["hello"] = {"fw_version": hello[0].fw_version, "profile": hello[0].profile,
+                        "models": {k: v[:12] for k, v in hello[0].models.items()}}
+    return out
+
+
+class Live:
+    """A light rich table: latest force vs truth, last terrain, status."""
+
+    def __init__(self, console):
+        from rich.live import Live as RichLive
+        self._live = RichLive(console=console, refresh_per_second=4, transient=True)
+        self.force = self.terrain = self.status = None
+
+    def __enter__(self):
+        self._live.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self._live.__exit__(*exc)
+
+    def update(self, msg):
+        from rich.table import Table
+        from host_emulator import runtime
+        if msg.kind == "force":
+            self.force = msg
+        elif msg.kind == "terrain":
+            self.terrain = msg
+        elif msg.kind == "status":
+            self.status = msg
+        else:
+            return
+        if msg.kind == "force" and msg.seq % 8:
+            return
+        rows = getattr(runtime.device(), "truth", None) or []
+        t = Table(title="TRACE Paw firmware (emulated) - device t %.2f s"
+                  % (runtime.device().now_us() / 1e6))
+        for col in ("", "fx N", "fy N", "fz N", "terrain"):
+            t.add_column(col)
+        if self.force is not None:
+            t.add_row("estimate", "%.1f" % self.force.fx, "%.1f" % self.force.fy,
+                      "%.1f" % self.force.fz,
+                      self.terrain.label if self.terrain is not None else "-")
+        if rows:
+            r = rows[-1]
+            t.add_row("truth", "%.1f" % r["fx"], "%.1f" % r["fy"], "%.1f" % r["fz"],
+                      str(r["terrain"]))
+        if self.status is not None:
+            s = self.status
+            t.caption = "fps %.1f  dropped %d  impacts %d  heap free %d  faults %s" % (
+                s.fps, s.frames_dropped, s.impacts, s.heap_free, ",".join(s.fault_names) or "-")
+        self._live.update(t)
+
+
+def plot(figures, path):
+    """Force estimate vs truth (3 axes) and the terrain timeline, to ``path`` (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
+    series = figures.get("force_series")
+    if series is not None:
+        t_est, est, t_truth, truth = series
+        for i, name in enumerate(("Fx", "Fy", "Fz")):
+            ax = axes[i]
+            ax.plot(t_truth / 1e6, truth[:, i], "k-", lw=1, label="truth")
+            ax.plot(t_est / 1e6, est[:, i], "r-", lw=0.8, alpha=0.8, label="firmware")
+            ax.set_ylabel(name + " (N)")
+        axes[0].legend(loc="upper right")
+    impacts, matched = figures["terrain_series"]
+    ax = axes[3]
+    names = sorted({k for _, k in impacts} | {m.label for _, _, m in matched})
+    ypos = {n: i for i, n in enumerate(names)}
+    if impacts:
+        ax.scatter([t / 1e6 for t, _ in impacts], [ypos[k] for _, k in impacts], marker="|",
+                   s=200, c="k", label="true impact")
+    if matched:
+        ax.scatter([m.t_device_us / 1e6 for _, _, m in matched],
+                   [ypos[m.label] for _, _, m in matched], marker="o", s=25,
+                   c=["g" if m.label == k else "r" for _, k, m in matched],
+                   label="terrain message (green: correct)")
+    ax.set_yticks(range(len(names)), names)
+    ax.set_xlabel("device time (s)")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def format_figures(figures, notes):
+    lines = ["-- TRACE Paw firmware on the emulator --"]
+    lines += ["model   " + n for n in notes]
+    keys = ("force_messages", "force_mae_n", "force_mag_mae_n", "impacts_true",
+            "impacts_detected", "impacts_missed", "impacts_false", "latency_ms_mean",
+            "latency_ms_max", "terrain_accuracy", "frames_captured", "frames_dropped",
+            "audio_callbacks_dropped", "mcu_load", "heap_peak_bytes", "heap_free_min",
+            "hello", "status_last")
+    for key in keys:
+        lines.append("%-24s %s" % (key, figures.get(key, "- (not available in this run)")))
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m tools.emulate", description=__doc__.split("\n")[0])
+    ap.add_argument("--firmware", choices=("4.4", "4.6"), default="4.4")
+    ap.add_argument("--seconds", type=float, default=20.0, help="device seconds (default 20)")
+    ap.add_argument("--stimulus", default="virtual:walk")
+    ap.add_argument("--png", default=os.path.join(REPO, "reports", "emulate.png"))
+    ap.add_argument("--no-live", action="store_true", help="no live table")
+    args = ap.parse_args(argv)
+    from rich.console import Console
+    console = Console(stderr=True)
+    with tempfile.TemporaryDirectory(prefix="paw-emulate-") as tmp:
+        flash, notes = stage(tmp)
+        for n in notes:
+            console.print("[bold]model[/bold] " + n)
+        if args.no_live or not console.is_terminal:
+            result, rec, _ = run(args.firmware, args.seconds, args.stimulus, flash=flash)
+        else:
+            with Live(console) as live:
+                result, rec, _ = run(args.firmware, args.seconds, args.stimulus, live=live,
+                                     flash=flash)
+    if result.error:
+        console.print(result.error)
+    figures = score(result, rec)
+    print(format_figures(figures, notes))
+    print("decoder                  %s" % rec.decoder.stats.as_dict())
+    plot(figures, args.png)
+    print("wrote %s" % os.path.relpath(args.png, os.getcwd()))
+    return result.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,10 @@
+"""Facts of firmware profile 4.6 (OpenMV v4.6.0, board ARDUINO_NICLA_VISION) used by the stand-ins."""
+VERSION = (4, 6, 0)
+ARCH = "NICLAV H7 1024"
+BOARD = "NICLAV"
+ULAB_VERSION = "6.7.3-4D"
+ULAB_MAX_DIMS = 4
+SCALE_KWONLY = True
+AUDIO_KWONLY = True
+AUDIO_SAMPLES_KWARG = True
+SPECTROGRAM_KWARGS = True

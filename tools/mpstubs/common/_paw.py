@@ -1,0 +1,174 @@
+"""Shared state of the MicroPython stand-ins: virtual clock, run limit, audio stimulus, report.
+
+Not an OpenMV module: ``boot.py`` configures it and the stand-ins (``sensor``, ``audio``,
+``tf``/``ml``) drive it. Everything it allocates is made once in :func:`configure`, before board
+code runs, so ``tools/budget.py`` measures it as stand-in overhead (``stub_bytes``) and
+subtracts it; the pixel buffer of the frame buffer (see ``image``) is counted in ``fb_shadow``.
+
+Virtual time: each ``sensor.snapshot()`` is one camera frame (1e6/43 us). Audio blocks of 512
+samples (32 ms) fall due on the same clock and are delivered as OpenMV v4.4.2+ does: the sample
+conversion and the callback run as one scheduled task, and a block that arrives while the
+previous task is still pending is dropped (``openmv_api.md`` section 3).
+"""
+import array
+import gc
+import json
+import micropython
+import sys
+
+FRAME_US = 1000000 // 43
+BLOCK_US = 32000
+BLOCK_SAMPLES = 512
+
+frames = 0          # stop after this many snapshots (0: never)
+impact_blocks = 40  # an impact every so many audio blocks
+leak_every = 0      # frames between live-heap samples (gc.collect!), 0: off
+models = {}         # "/models/x.tflite" -> facts measured on the host (shapes, arena)
+usb = None          # host file receiving what board code sends on USB_VCP / UART
+
+frame = 0
+t_us = 0
+fb_shadow = 0       # bytes of host-only frame-buffer pixels the stand-ins made on the heap
+_next_block_us = BLOCK_US
+_block = 0
+_cb = None
+_pcm = None
+_pending = False
+_quiet = None
+_burst = None
+_stats = {"blocks": 0, "dropped": 0, "impacts": 0}
+_leak = None
+_leak_n = 0
+_total0 = 0
+
+
+def _noise(n, amp, decay, seed):
+    out = array.array("h", bytearray(2 * n))
+    x = seed
+    a = float(amp)
+    for i in range(n):
+        x = (1103515245 * x + 12345) & 0x7FFFFFFF
+        out[i] = int(a * ((x >> 8) % 2001 - 1000) / 1000)
+        a *= decay
+        if a < 30:
+            a = 30.0
+    return bytes(out)
+
+
+def configure(path):
+    """Read the run's control file and make every buffer the stimulus needs."""
+    global frames, impact_blocks, leak_every, models, usb, _quiet, _burst, _leak
+    with open(path) as f:
+        ctl = json.load(f)
+    frames = ctl.get("frames", 0)
+    impact_blocks = max(4, ctl.get("impact_blocks", 40))
+    leak_every = ctl.get("leak_every", 0)
+    models = ctl.get("models", {})
+    usb = open(path.rsplit("/", 1)[0] + "/usb.bin", "wb")
+    _quiet = _noise(BLOCK_SAMPLES, 30, 1.0, 7)
+    # an impact: decaying broadband burst over three blocks (~96 ms), onset mid-block
+    _burst = (_quiet[:400] + _noise(BLOCK_SAMPLES - 200, 14000, 0.995, 11),
+              _noise(BLOCK_SAMPLES, 14000 * 0.995 ** 312, 0.995, 13),
+              _noise(BLOCK_SAMPLES, 14000 * 0.995 ** 824, 0.995, 17))
+    if leak_every and frames:
+        _leak = array.array("i", bytearray(4 * (frames // leak_every + 1)))
+    gc.collect()
+
+
+def usb_write(data):
+    usb.write(data)
+    return len(data)
+
+
+def audio_start(pcm, cb):
+    """audio.start_streaming: from now on, due blocks are written to ``pcm`` and ``cb`` runs."""
+    global _cb, _pcm, _next_block_us
+    _cb = cb
+    _pcm = pcm
+    _next_block_us = t_us + BLOCK_US
+
+
+def audio_stop():
+    global _cb
+    _cb = None
+
+
+def _deliver(_):
+    global _pending
+    _pending = False
+    if _cb is None:
+        return
+    phase = _block % impact_blocks
+    if phase < 3:
+        _pcm[:] = _burst[phase]
+        if phase == 0:
+            _stats["impacts"] += 1
+    else:
+        _pcm[:] = _quiet
+    _cb(_pcm)
+
+
+def _blocks_due():
+    global _next_block_us, _block, _pending
+    while _cb is not None and _next_block_us <= t_us:
+        _next_block_us += BLOCK_US
+        _block += 1
+        _stats["blocks"] += 1
+        if _pending:
+            _stats["dropped"] += 1
+            continue
+        _pending = True
+        micropython.schedule(_deliver, None)
+
+
+def advance(us):
+    """Idle or busy device time (``time.sleep_ms`` is host time; only the camera moves this)."""
+    global t_us
+    t_us += us
+    _blocks_due()
+
+
+def snapshot():
+    """One camera frame: count it, end the run after ``frames``, deliver due audio."""
+    global frame, _total0, _leak_n
+    frame += 1
+    if frame == 1:
+        _total0 = micropython.mem_total()
+    if frames and frame > frames:
+        raise SystemExit
+    if leak_every and frame % leak_every == 0:
+        gc.collect()
+        _leak[_leak_n] = gc.mem_alloc()
+        _leak_n += 1
+    advance(FRAME_US)
+
+
+def model_facts(path):
+    """Facts about a model file measured on the host (``tools/budget.py``), by flash path."""
+    if not path.startswith("/"):
+        path = "/" + path
+    try:
+        return models[path]
+    except KeyError:
+        raise OSError("stand-in has no facts for model %s (budget stages only /models)" % path)
+
+
+def finish(error):
+    """Print the run report as one ``PAW-REPORT {json}`` line on stdout."""
+    done = frame - 1 if frames and frame > frames else frame
+    churn = micropython.mem_total() - _total0
+    gc.collect()
+    report = {
+        "frames": done,
+        "blocks": _stats["blocks"],
+        "dropped": _stats["dropped"],
+        "impacts": _stats["impacts"],
+        "live_end": gc.mem_alloc(),
+        "fb_shadow": fb_shadow,
+        "alloc_per_frame": churn // done if done else 0,
+        "leak": list(_leak[:_leak_n]) if _leak else [],
+        "leak_every": leak_every,
+        "error": None if error is None else "%s: %s" % (type(error).__name__, error),
+    }
+    usb.close()
+    sys.stdout.write("PAW-REPORT " + json.dumps(report) + "\n")

@@ -1,0 +1,192 @@
+"""A paw on a serial port, the emulator's pty, or a recorded serial log.
+
+    conn = Connection("/dev/ttyACM0")         # or "/dev/pts/7", "socket://host:port", "run.bin"
+    for msg in conn.messages():               # waits for hello, checks the protocol version
+        print(msg.kind, msg.t_host, msg.fields)
+
+Live ports: after opening, the client asks for a hello (REQ_HELLO) and waits ``hello_timeout``
+seconds for one. A message from another protocol version raises :class:`ProtocolMismatch`, which
+names both versions. When the port goes away (the cable is pulled, or the pty closes), the
+client closes it, waits for the path to come back and reopens it. The decoder, its counters
+(CRC errors, sequence gaps, lost messages) and the clock map all survive the reconnect. The
+messages missed in between show up as one sequence gap, and a device that rebooted shows up as
+a restart, whose clock is fitted from scratch.
+
+Recorded logs (a regular file of raw link bytes, e.g. ``host_emulator run --serial-log``) are
+decoded as they are: no host arrival times, so ``t_host`` stays None. A log does not have to
+contain a hello.
+"""
+import os
+import time
+
+import serial
+
+from tools.pawlink.clock import ClockMap
+from tools.pawlink.decoder import Decoder
+from tools.pawlink.protocol import P
+
+
+class ProtocolMismatch(RuntimeError):
+    """The paw speaks another protocol version than this client."""
+
+
+class NoHello(TimeoutError):
+    """No hello message arrived in time."""
+
+
+class Connection:
+    """Messages from one paw, with host times from an online clock fit."""
+
+    def __init__(self, source, baudrate=921600, hello_timeout=5.0, reconnect=True,
+                 reconnect_timeout=None, read_size=4096):
+        self.source = str(source)
+        self.baudrate = baudrate
+        self.hello_timeout = hello_timeout
+        self.reconnect = reconnect
+        self.reconnect_timeout = reconnect_timeout
+        self.read_size = read_size
+        self.decoder = Decoder()
+        self.clock = ClockMap()
+        self.reconnects = 0
+        self.is_log = os.path.isfile(self.source)
+        self._port = None
+        self._session = 0
+        self._seq = 0
+        self._closed = False
+
+    # -- public -----------------------------------------------------------------------------
+
+    @property
+    def stats(self):
+        return self.decoder.stats
+
+    @property
+    def hello(self):
+        return self.decoder.hello
+
+    def messages(self, duration=None):
+        """Yield decoded messages; stop after ``duration`` host seconds (None: forever)."""
+        stop = None if duration is None else time.monotonic() + duration
+        if self.is_log:
+            yield from self._from_log()
+            return
+        self._open()
+        try:
+            yield from self._await_hello()
+            while not self._closed and (stop is None or time.monotonic() < stop):
+                for msg in self._read():
+                    yield msg
+        finally:
+            self.close()
+
+    __iter__ = messages
+
+    def request(self, code):
+        """Send a request (``P.REQ_HELLO``, ``P.REQ_STATUS``, ``P.REQ_AUDIO_CLIP``)."""
+        if self._port is None:
+            return False
+        frame = P.encode(P.REQUEST, self._seq, 0, bytes([code]))
+        self._seq = (self._seq + 1) & 0xFFFF
+        try:
+            self._port.write(frame)
+            self._port.flush()
+        except (serial.SerialException, OSError):
+            return False
+        return True
+
+    def close(self):
+        self._closed = True
+        if self._port is not None:
+            try:
+                self._port.close()
+            except (serial.SerialException, OSError):
+                pass
+            self._port = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- internals --------------------------------------------------------------------------
+
+    def _from_log(self):
+        with open(self.source, "rb") as fh:
+            while True:
+                chunk = fh.read(1 << 16)
+                for msg in self.decoder.feed(chunk, final=not chunk):
+                    self._check_version(msg)
+                    yield msg
+                if not chunk:
+                    return
+
+    def _open(self):
+        self._port = serial.serial_for_url(self.source, baudrate=self.baudrate, timeout=0.05)
+        self.request(P.REQ_HELLO)
+
+    def _await_hello(self):
+        deadline = time.monotonic() + self.hello_timeout
+        held = []
+        while self.decoder.hello is None:
+            if time.monotonic() > deadline:
+                s = self.decoder.stats
+                raise NoHello("no hello from %s within %.1f s (%d bytes, %d CRC errors, %d "
+                              "messages): is the paw running the TRACE firmware (board/main.py)?"
+                              % (self.source, self.hello_timeout, s.bytes, s.crc_errors,
+                                 s.messages))
+            held += self._read()
+            if len(held) > 1000:
+                del held[:-1000]
+        yield from held
+
+    def _read(self):
+        try:
+            data = self._port.read(self.read_size)
+        except (serial.SerialException, OSError, TypeError, AttributeError):
+            # pyserial raises SerialException on EIO; a port closed under it gives TypeError
+            if not self.reconnect or self._closed:
+                raise
+            self._reopen()
+            return []
+        if not data:
+            return []
+        host_s = time.time()
+        msgs = self.decoder.feed(data)
+        for msg in msgs:
+            self._check_version(msg)
+            if msg.session != self._session:
+                self._session = msg.session
+                self.clock.reset()
+            if msg.t_device_us is not None:
+                self.clock.update(msg.t_device_us, host_s)
+        for msg in msgs:
+            if msg.t_device_us is not None:
+                msg.t_host = self.clock.to_host(msg.t_device_us)
+        return msgs
+
+    def _check_version(self, msg):
+        if msg.kind == "unsupported":
+            raise ProtocolMismatch(
+                "%s speaks link protocol version %d, this pawlink speaks version %d: update "
+                "tools/pawlink or flash matching firmware" % (self.source, msg.version, P.VERSION))
+
+    def _reopen(self):
+        try:
+            self._port.close()
+        except (serial.SerialException, OSError):
+            pass
+        self._port = None
+        deadline = None if self.reconnect_timeout is None else \
+            time.monotonic() + self.reconnect_timeout
+        while not self._closed:
+            if deadline is not None and time.monotonic() > deadline:
+                raise ConnectionError("%s did not come back within %.1f s"
+                                      % (self.source, self.reconnect_timeout))
+            time.sleep(0.1)
+            try:
+                self._open()
+            except (serial.SerialException, OSError):
+                continue
+            self.reconnects += 1
+            return

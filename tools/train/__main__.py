@@ -1,0 +1,192 @@
+"""``python -m tools.train``: train, export and report the TRACE Paw models.
+
+Subcommands::
+
+    all --data DIR --models models --reports reports   (make train) dataset -> models -> reports
+    force / terrain                                    the same for one task only
+    grid --data DIR --reports reports [--quick]        (make grid) full searches with their cost
+    calibrate --model models/force.tflite --data NEW --frames 300 --out DIR   per-unit fine-tune
+    export --task force|terrain --data DIR --models models [--int8]           re-export build/train/*.keras
+
+A missing dataset folder for ``all``/``force``/``terrain`` is generated first with the default
+virtual paw (``python -m tools.virtual_paw dataset``). A malformed dataset stops with the
+loader's message (file and row) and exit status 2, without a traceback.
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+KERAS_DIR = os.path.join("build", "train")
+
+
+def _args(argv):
+    p = argparse.ArgumentParser(prog="python -m tools.train", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    for name in ("all", "force", "terrain"):
+        s = sub.add_parser(name, help="train %s, export and report" % ("both models" if name == "all" else name))
+        s.add_argument("--data", default="data/virtual")
+        s.add_argument("--models", default="models")
+        s.add_argument("--reports", default="reports")
+        s.add_argument("--seed", type=int, default=0)
+        s.add_argument("--other-unit-frames", type=int, default=2000,
+                       help="frames of another virtual unit for the cross-unit and calibration figures (0: skip)")
+        s.add_argument("--calib-frames", type=int, default=400)
+        s.add_argument("--table1-epochs", type=int, default=40,
+                       help="epoch cap for the other Table I structures (0: skip them)")
+        s.add_argument("--no-int8", action="store_true")
+    g = sub.add_parser("grid", help="full hyper-parameter searches with their cost")
+    g.add_argument("--data", default="data/virtual")
+    g.add_argument("--reports", default="reports")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--epochs", type=int, default=60)
+    g.add_argument("--quick", action="store_true", help="the published Table I structures only")
+    g.add_argument("--task", choices=("both", "force", "terrain"), default="both")
+    c = sub.add_parser("calibrate", help="fine-tune a force model on a few hundred frames of a new unit")
+    c.add_argument("--model", default="models/force.tflite")
+    c.add_argument("--data", required=True, help="dataset recorded on the new unit")
+    c.add_argument("--frames", type=int, default=300)
+    c.add_argument("--out", required=True, help="folder for the calibrated force.tflite + force.json")
+    c.add_argument("--seed", type=int, default=0)
+    e = sub.add_parser("export", help="re-export a trained Keras model (build/train/<task>.keras)")
+    e.add_argument("--task", choices=("force", "terrain"), required=True)
+    e.add_argument("--data", default="data/virtual")
+    e.add_argument("--models", default="models")
+    e.add_argument("--int8", action="store_true", help="also write <task>_int8.tflite (not read by the firmware)")
+    return p.parse_args(argv)
+
+
+def _summary_path(reports_dir):
+    return os.path.join(reports_dir, "metrics.json")
+
+
+def run_train(a):
+    from tools.train import calibrate, export, force, pipeline, reports, terrain
+    clock = pipeline.timer()
+    seconds = {}
+    stage = pipeline.timer()
+    pipeline.ensure_dataset(a.data)
+    ds = pipeline.load(a.data)
+    seconds["data"] = stage()
+    previous = _summary_path(a.reports)
+    summary = {}
+    if os.path.exists(previous):
+        with open(previous) as f:
+            summary = json.load(f)
+    old = dict(summary)
+    manifest = getattr(ds, "manifest", {}) or {}
+    summary["dataset"] = {"root": a.data, "unit": manifest.get("unit_seed"), "source": manifest.get("source"),
+                          "frames": len(ds.frames["t_us"]), "clips": len(ds.clips)}
+    summary["host"] = pipeline.host()
+    os.makedirs(KERAS_DIR, exist_ok=True)
+    os.makedirs(a.reports, exist_ok=True)
+
+    if a.cmd in ("all", "force"):
+        stage = pipeline.timer()
+        x, y, t_s = pipeline.force_data(ds, a.data)
+        seconds["force features"] = stage()
+        stage = pipeline.timer()
+        parts = pipeline.split(len(x), a.seed)
+        model, scaler, fig = pipeline.train_force(x, y, parts, seed=a.seed)
+        model.save(os.path.join(KERAS_DIR, "force.keras"))
+        np.savez(os.path.join(KERAS_DIR, "force_scaler.npz"), lo=scaler.lo, hi=scaler.hi)
+        fig["split"] = dict(pipeline.SPLIT)
+        fig["ridge"] = pipeline.ridge(x, y, parts)
+        fig["cost_model"] = {"invoke_us": force.CostModel().tflm_invoke_us, "mac_us": force.CostModel().tflm_mac_us}
+        seconds["force training"] = stage()
+        stage = pipeline.timer()
+        data, fig["export"] = pipeline.export_force(model, scaler, x, y, parts, ds.read_frames,
+                                                    force.CHOSEN["input"], int8=not a.no_int8)
+        te = parts[2]
+        pred = scaler.inverse(export.TFLM(data).predict(x[te]))
+        fig["test"] = pipeline.force_errors(y[te], pred, scaler.hi - scaler.lo)
+        reports.force_histograms(y[te], pred, os.path.join(a.reports, "force_errors.png"))
+        reports.force_timeseries(t_s[te], y[te], pred, os.path.join(a.reports, "force_timeseries.png"))
+        prov = pipeline.provenance(a.data, ds, {"test": fig["test"], "val_nmae": fig["val_nmae"]})
+        export.write_model(a.models, "force", data, pipeline.force_sidecar(data, scaler, force.CHOSEN["input"], prov))
+        seconds["force export"] = stage()
+        stage = pipeline.timer()
+        fig["table_i"] = pipeline.table_i(x, y, parts, fig, a.seed, a.table1_epochs, a.data, ds)
+        seconds["table I"] = stage()
+        if a.other_unit_frames:
+            stage = pipeline.timer()
+            fig["cross_unit"], fig["calibration"] = pipeline.other_unit(
+                a.data, summary["dataset"]["unit"], a.other_unit_frames, a.calib_frames, data, scaler, a.seed)
+            seconds["other unit"] = stage()
+        summary["force"] = fig
+
+    if a.cmd in ("all", "terrain"):
+        stage = pipeline.timer()
+        xa, ya, labels = pipeline.terrain_data(ds, a.data)
+        seconds["terrain features"] = stage()
+        stage = pipeline.timer()
+        results = terrain.compare(xa, ya, seed=a.seed, tflite=lambda net: export.to_tflite(net.model_))
+        net = next(r for r in results if r["name"] == terrain.NETWORK)
+        _, te = terrain.holdout(ya, seed=a.seed)
+        data, tex = pipeline.export_terrain(net["estimator"], xa[te])
+        net["estimator"].model_.save(os.path.join(KERAS_DIR, "terrain.keras"))
+        np.savez(os.path.join(KERAS_DIR, "terrain_scaler.npz"), mean=net["estimator"].mean_, std=net["estimator"].std_)
+        reports.confusion(net["y_test"], net["y_pred"], labels, os.path.join(a.reports, "terrain_confusion.png"),
+                          "network, held-out test (%d clips)" % len(te))
+        reports.size_accuracy(results, os.path.join(a.reports, "terrain_size_accuracy.png"))
+        summary["terrain"] = {"methods": pipeline.strip(results), "labels": labels, "n_clips": int(len(ya)),
+                              "n_test": int(len(te)), "export": tex}
+        prov = pipeline.provenance(a.data, ds, {"test_acc": net["test_acc"], "cv_mean": net["cv_mean"],
+                                                "cv_std": net["cv_std"]})
+        export.write_model(a.models, "terrain", data, pipeline.terrain_sidecar(data, net["estimator"], labels, prov))
+        seconds["terrain"] = stage()
+
+    seconds["total"] = clock()
+    summary["seconds"] = seconds
+    summary["reproducibility"] = pipeline.compare_previous(old, summary)
+    path = reports.write(summary, a.reports)
+    pipeline.log("wrote %s, models in %s (%.0f s)" % (path, a.models, seconds["total"]))
+    if summary["reproducibility"]:
+        pipeline.log("reproducibility: " + summary["reproducibility"]["verdict"])
+
+
+def run_grid(a):
+    from tools.train import pipeline
+    ds = pipeline.load(a.data)
+    path = pipeline.run_grid(ds, a.data, a.reports, a.seed, a.epochs, a.quick, a.task)
+    pipeline.log("wrote " + path)
+
+
+def run_calibrate(a):
+    from tools.train import pipeline
+    ds = pipeline.load(a.data)
+    paths, figures = pipeline.calibrate_unit(a.model, ds, a.data, a.frames, a.out, a.seed)
+    for name in ("zero_shot", "fine_tuned"):
+        e = figures[name]
+        print("%-10s MAE fx %.2f fy %.2f fz %.2f |F| %.2f N" % (name, e["mae_fx"], e["mae_fy"], e["mae_fz"], e["mae_mag"]))
+    pipeline.log("wrote " + ", ".join(paths))
+
+
+def run_export(a):
+    from tools.train import pipeline
+    ds = pipeline.load(a.data)
+    paths = pipeline.reexport(a.task, ds, a.data, KERAS_DIR, a.models, a.int8)
+    pipeline.log("wrote " + ", ".join(paths))
+
+
+def main(argv=None):
+    a = _args(argv)
+    from tools.dataset import DatasetError
+    from tools.train.export import ExportCheckError
+    run = {"all": run_train, "force": run_train, "terrain": run_train, "grid": run_grid,
+           "calibrate": run_calibrate, "export": run_export}[a.cmd]
+    try:
+        run(a)
+    except DatasetError as e:
+        print("error: bad dataset: %s" % e, file=sys.stderr)
+        return 2
+    except ExportCheckError as e:
+        print("error: export check failed, no model written: %s" % e, file=sys.stderr)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

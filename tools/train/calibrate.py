@@ -1,0 +1,98 @@
+"""Per-unit calibration: fine-tune a shipped force model on a few hundred frames of a new paw.
+
+Every sole differs (dot lattice, ink, LEDs, camera pose, silicone stiffness), so a model trained
+on one unit loses accuracy on another. Calibration starts from the deployed ``.tflite`` itself:
+its folded fully connected layers (batch norm already merged into the weights) are read back
+into an equivalent Keras network (Dense + ReLU, linear output), which is then trained briefly at
+a low learning rate on the new unit's frames with the sidecar's output scaling kept, so the
+fine-tuned model drops into the same sidecar fields. :func:`compare` sets this against training
+the published network from scratch on the same frames.
+"""
+import numpy as np
+
+from tools.train import export, force
+from tools.train.metrics import force_errors
+
+
+def keras_from_tflite(tflite_bytes):
+    """Keras model with the weights of a float32 RESHAPE + FULLY_CONNECTED chain.
+
+    Hidden layers are taken as ReLU (the published network) and checked: the result must match
+    TFLM within :data:`export.TOLERANCE` on random inputs, else :class:`ExportCheckError`."""
+    import keras
+    from ai_edge_litert.interpreter import Interpreter
+    ip = Interpreter(model_content=tflite_bytes,
+                     experimental_op_resolver_type=export._no_delegate_resolver())
+    ip.allocate_tensors()
+    fcs = [op for op in ip._get_ops_details() if op["op_name"] == "FULLY_CONNECTED"]
+    if not fcs or any(ip.get_tensor(op["inputs"][1]).dtype != np.float32 for op in fcs):
+        raise export.ExportCheckError("calibration needs a float32 fully connected model")
+    shape = tuple(int(s) for s in ip.get_input_details()[0]["shape"][1:])
+    x = inp = keras.Input(shape)
+    x = keras.layers.Flatten()(x)
+    layers = []
+    for i, op in enumerate(fcs):
+        w = ip.get_tensor(op["inputs"][1])
+        layer = keras.layers.Dense(w.shape[0], activation="relu" if i < len(fcs) - 1 else None)
+        x = layer(x)
+        layers.append((layer, w.T, ip.get_tensor(op["inputs"][2])))
+    model = keras.Model(inp, x, name="force_from_tflite")
+    for layer, kernel, bias in layers:
+        layer.set_weights([kernel, bias])
+    probe = np.random.default_rng(0).random((8, *shape), dtype=np.float32)
+    export.check_tflm(tflite_bytes, force.predict(model, probe), probe, what="model read back from tflite")
+    return model
+
+
+def fine_tune(tflite_bytes, scaler, x, y, x_val, y_val, lr=3e-4, epochs=100, patience=10):
+    """Fine-tuned Keras model; ``y``/``y_val`` in N, scaled with the shipped model's ``scaler``.
+
+    Early stopping on ``x_val``; if no epoch beats the shipped weights there, they are kept."""
+    model = keras_from_tflite(tflite_bytes)
+    start = model.get_weights()
+    y_val_n = scaler.transform(y_val)
+    before = float(np.abs(force.predict(model, x_val) - y_val_n).mean())
+    hist = force.fit(model, x, scaler.transform(y), x_val, y_val_n, epochs=epochs,
+                     batch=32, lr=lr, patience=patience, desc="fine-tune")
+    if min(hist.history["val_loss"]) > before:
+        model.set_weights(start)          # never worse on validation than the shipped model
+    return model
+
+
+def from_scratch(x, y, x_val, y_val, config=force.CHOSEN, epochs=150, patience=15):
+    """(model, scaler): the published network trained on the calibration frames only."""
+    scaler = force.LabelScaler.fit(np.concatenate([y, y_val]))
+    model = force.build(config)
+    force.fit(model, x, scaler.transform(y), x_val, scaler.transform(y_val), epochs=epochs,
+              batch=32, patience=patience, desc="from scratch")
+    return model, scaler
+
+
+def calibration_split(n, n_calib, gap=20):
+    """(fit, val, test) indices for a new unit recorded in time order: the first ``n_calib``
+    frames calibrate (their last 20% for early stopping), the frames after a ``gap`` test."""
+    if n_calib + gap >= n:
+        raise ValueError("need more than %d frames for %d calibration frames, got %d" % (n_calib + gap, n_calib, n))
+    cut = int(round(0.8 * n_calib))
+    return np.arange(cut), np.arange(cut, n_calib), np.arange(n_calib + gap, n)
+
+
+def compare(tflite_bytes, scaler, x, y, n_calib=400, seed=0):
+    """Zero-shot vs fine-tuned vs from-scratch force errors on a new unit's test frames.
+
+    Returns a dict with the three :func:`force_errors` results, ``n_calib`` and the models."""
+    fit_i, val_i, test_i = calibration_split(len(x), n_calib)
+    span = scaler.hi - scaler.lo
+    shipped = keras_from_tflite(tflite_bytes)
+    zero = scaler.inverse(force.predict(shipped, x[test_i]))
+    force.seed_everything(seed)
+    tuned = fine_tune(tflite_bytes, scaler, x[fit_i], y[fit_i], x[val_i], y[val_i])
+    force.seed_everything(seed)
+    scratch, s_scaler = from_scratch(x[fit_i], y[fit_i], x[val_i], y[val_i])
+    return {
+        "n_calib": int(n_calib), "n_test": int(len(test_i)),
+        "zero_shot": force_errors(y[test_i], zero, span),
+        "fine_tuned": force_errors(y[test_i], scaler.inverse(force.predict(tuned, x[test_i])), span),
+        "scratch": force_errors(y[test_i], s_scaler.inverse(force.predict(scratch, x[test_i])), span),
+        "tuned_model": tuned, "test_index": test_i,
+    }

@@ -1,0 +1,181 @@
+"""The published force network, its hyper-parameter grid, training and the ridge baseline.
+
+Network (Vangen et al., ICAR 2023, Table I row 8): Flatten(30x45) -> Dense 16 + batch norm + ReLU
+-> Dense 128 + batch norm + ReLU -> Dense 3 (linear): 24,755 parameters. Labels are min-max
+normalised to [0, 1] per axis on the training set (as published); the sidecar carries the
+inverse scaling so the firmware outputs newtons. MAE loss, Adam, early stopping on validation
+loss, best weights restored.
+"""
+import numpy as np
+
+from host_emulator.runtime import CostModel
+
+CHOSEN = {"input": (30, 45), "first": 16, "hidden": (128,), "dropout": 0.0, "l2": 0.0}
+
+# Table I as published (validation MAE on normalised labels, on-board time in us, 1,000 runs).
+PUBLISHED_TABLE_I = [
+    ((60, 90), 4, (128, 128), 40138, 0.0227, 1930),
+    ((60, 90), 4, (64, 64), 26807, 0.0207, 1663),
+    ((30, 45), 8, (64,), 11867, 0.0206, 630),
+    ((30, 45), 4, (128, 128), 23983, 0.0163, 883),
+    ((30, 45), 8, (256,), 14939, 0.0162, 688),
+    ((30, 45), 8, (64, 64), 16283, 0.0154, 735),
+    ((30, 45), 16, (32, 32), 23635, 0.0152, 892),
+    ((30, 45), 16, (128,), 24755, 0.0147, 901),
+]
+
+
+def grid(quick=False):
+    """The search space of ``make grid`` (like the published one) as a list of configs.
+
+    Inputs 30x45 and 60x90; first layer 4, 8, 16; hidden widths 32-256 in one or two layers;
+    dropout 0 / 0.2; L2 0 / 1e-4. ``quick`` keeps the published Table I structures only.
+    """
+    if quick:
+        return [dict(CHOSEN, input=i, first=f, hidden=h) for i, f, h, *_ in PUBLISHED_TABLE_I]
+    out = []
+    for size in ((30, 45), (60, 90)):
+        for first in (4, 8, 16):
+            for width in (32, 64, 128, 256):
+                for depth in (1, 2):
+                    for dropout in (0.0, 0.2):
+                        for l2 in (0.0, 1e-4):
+                            out.append({"input": size, "first": first, "hidden": (width,) * depth,
+                                        "dropout": dropout, "l2": l2})
+    return out
+
+
+def widths(config):
+    """Layer widths from input to output, e.g. [1350, 16, 128, 3]."""
+    h, w = config["input"]
+    return [h * w, config["first"], *config["hidden"], 3]
+
+
+def n_params(config):
+    """Trainable plus batch-norm parameters, counted as Keras does (BN has 4 per unit)."""
+    sizes = widths(config)
+    dense = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
+    return dense + 4 * sum(sizes[1:-1])
+
+
+def macs(config):
+    """Multiply-accumulates of one inference (BN folded into the dense layers)."""
+    sizes = widths(config)
+    return sum(a * b for a, b in zip(sizes[:-1], sizes[1:]))
+
+
+def estimated_us(config):
+    """Estimated TFLM invoke time on the Cortex-M7 from the emulator's cost model."""
+    return CostModel().tflm(macs(config))
+
+
+def describe(config):
+    h, w = config["input"]
+    return "%dx%d, %s" % (h, w, ", ".join(str(n) for n in [config["first"], *config["hidden"]]))
+
+
+class LabelScaler:
+    """Per-axis min-max scaling of forces to [0, 1]; ``lo``/``hi`` go into the sidecar."""
+
+    def __init__(self, lo, hi):
+        self.lo = np.asarray(lo, dtype=np.float64)
+        self.hi = np.asarray(hi, dtype=np.float64)
+        if np.any(self.hi <= self.lo):
+            raise ValueError("every force axis needs a non-zero range, got lo=%s hi=%s" % (self.lo, self.hi))
+
+    @classmethod
+    def fit(cls, y):
+        y = np.asarray(y, dtype=np.float64)
+        return cls(y.min(axis=0), y.max(axis=0))
+
+    def transform(self, y):
+        return ((np.asarray(y, dtype=np.float64) - self.lo) / (self.hi - self.lo)).astype(np.float32)
+
+    def inverse(self, y):
+        return np.asarray(y, dtype=np.float64) * (self.hi - self.lo) + self.lo
+
+
+def _keras():
+    import keras
+    return keras
+
+
+def seed_everything(seed, threads=2):
+    """Seed numpy/Python/TF and make TF ops deterministic (reproducible training)."""
+    import tensorflow as tf
+    keras = _keras()
+    keras.utils.set_random_seed(seed)
+    tf.config.experimental.enable_op_determinism()
+    try:
+        tf.config.threading.set_intra_op_parallelism_threads(threads)
+        tf.config.threading.set_inter_op_parallelism_threads(1)
+    except RuntimeError:
+        pass                    # already initialised in this process: keep its settings
+
+
+def build(config=CHOSEN, batch_size=None):
+    """Keras model for ``config`` (see :data:`CHOSEN`); input (H, W, 1) float32 in [0, 1]."""
+    keras = _keras()
+    h, w = config["input"]
+    reg = keras.regularizers.L2(config["l2"]) if config["l2"] else None
+    x = inp = keras.Input((h, w, 1), batch_size=batch_size, name="image")
+    x = keras.layers.Flatten()(x)
+    for width in [config["first"], *config["hidden"]]:
+        x = keras.layers.Dense(width, kernel_regularizer=reg)(x)
+        x = keras.layers.BatchNormalization()(x)
+        x = keras.layers.ReLU()(x)
+        if config["dropout"]:
+            x = keras.layers.Dropout(config["dropout"])(x)
+    out = keras.layers.Dense(3, name="force")(x)
+    return keras.Model(inp, out, name="force_" + describe(config).replace(", ", "_"))
+
+
+class _Progress:
+    """tqdm bar over epochs showing the validation loss (a Keras callback)."""
+
+    def __new__(cls, total, desc):
+        from tqdm.auto import tqdm
+        keras = _keras()
+
+        class Bar(keras.callbacks.Callback):
+            def on_train_begin(self, logs=None):
+                self.bar = tqdm(total=total, desc=desc, unit="epoch", leave=False)
+
+            def on_epoch_end(self, epoch, logs=None):
+                self.bar.set_postfix(val=round(float(logs.get("val_loss", np.nan)), 5))
+                self.bar.update()
+
+            def on_train_end(self, logs=None):
+                self.bar.close()
+
+        return Bar()
+
+
+def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=2e-3, patience=15, desc="force"):
+    """Train ``model`` on normalised labels with MAE loss and Adam; returns the Keras history.
+
+    Early stopping on validation MAE with the best weights restored."""
+    keras = _keras()
+    model.compile(optimizer=keras.optimizers.Adam(lr), loss="mae")
+    stop = keras.callbacks.EarlyStopping(patience=patience, restore_best_weights=True)
+    return model.fit(x, y, validation_data=(x_val, y_val), epochs=epochs, batch_size=batch,
+                     shuffle=True, verbose=0, callbacks=[stop, _Progress(epochs, desc)])
+
+
+def predict(model, x):
+    return np.asarray(model.predict(x, batch_size=1024, verbose=0), dtype=np.float64)
+
+
+def ridge_baseline(x, y, x_val, y_val, alphas=(1.0, 10.0, 100.0, 1000.0)):
+    """Linear baseline: ridge regression on the flattened pixels, alpha chosen on validation.
+
+    Returns (fitted sklearn Ridge, chosen alpha)."""
+    from sklearn.linear_model import Ridge
+    x2, xv2 = x.reshape(len(x), -1), x_val.reshape(len(x_val), -1)
+    best = None
+    for alpha in alphas:
+        model = Ridge(alpha=alpha).fit(x2, y)
+        err = float(np.abs(model.predict(xv2) - y_val).mean())
+        if best is None or err < best[0]:
+            best = (err, alpha, model)
+    return best[2], best[1]

@@ -1,0 +1,244 @@
+"""Markdown tables (in the form of the published Tables I and II) and plots of a training run.
+
+:func:`write` renders ``reports/training.md`` from the run's JSON-able summary (also saved as
+``reports/metrics.json``); the plot functions write PNGs next to it.
+"""
+import json
+import os
+
+import numpy as np
+
+from tools.train.metrics import AXES, PUBLISHED_TEST_MAE_N
+
+PUBLISHED_TABLE_II = {      # size kB, CV mean, CV std (Vangen et al. 2023, Table II)
+    "SVM": (17.527, 0.718, 0.106), "k-NN": (29.108, 0.629, 0.112),
+    "Random forest": (74.490, 0.667, 0.088), "AdaBoost": (88.229, 0.665, 0.0123),
+    "Decision tree": (7.463, 0.486, 0.200), "Gaussian naive Bayes": (1.936, 0.736, 0.127),
+    "QDA": (10.350, 0.314, 0.094), "Template matching": (1.009, 0.681, 0.052),
+    "Neural network": (3.128, 0.779, 0.039),
+}
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def force_histograms(y_true, y_pred, path):
+    """Histogram of the signed error per axis and of the magnitude error."""
+    plt = _plt()
+    err = np.asarray(y_pred) - np.asarray(y_true)
+    mag = np.linalg.norm(y_pred, axis=1) - np.linalg.norm(y_true, axis=1)
+    fig, axes = plt.subplots(1, 4, figsize=(14, 3), constrained_layout=True)
+    for ax, e, name in zip(axes, [*err.T, mag], ["Fx", "Fy", "Fz", "|F|"]):
+        ax.hist(e, bins=60, color="tab:blue")
+        ax.set_title("%s error: MAE %.2f N" % (name, np.abs(e).mean()))
+        ax.set_xlabel("predicted - true (N)")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def force_timeseries(t_s, y_true, y_pred, path, seconds=10.0):
+    """Predicted vs true force over the first ``seconds`` of the test frames."""
+    plt = _plt()
+    t_s = np.asarray(t_s)
+    keep = t_s - t_s[0] <= seconds
+    fig, axes = plt.subplots(3, 1, figsize=(12, 6), sharex=True, constrained_layout=True)
+    for i, ax in enumerate(axes):
+        ax.plot(t_s[keep], np.asarray(y_true)[keep, i], "k-", lw=1, label="true")
+        ax.plot(t_s[keep], np.asarray(y_pred)[keep, i], "r.", ms=2, label="predicted")
+        ax.set_ylabel("%s (N)" % AXES[i])
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def confusion(y_true, y_pred, labels, path, title):
+    """Confusion matrix (rows true, columns predicted, counts) as a PNG; returns the matrix."""
+    plt = _plt()
+    k = len(labels)
+    m = np.zeros((k, k), dtype=int)
+    for t, p in zip(y_true, y_pred):
+        m[int(t), int(p)] += 1
+    fig, ax = plt.subplots(figsize=(5.5, 5), constrained_layout=True)
+    ax.imshow(m, cmap="Blues")
+    for i in range(k):
+        for j in range(k):
+            ax.text(j, i, str(m[i, j]), ha="center", va="center")
+    ax.set_xticks(range(k), labels, rotation=45)
+    ax.set_yticks(range(k), labels)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return m
+
+
+def size_accuracy(methods, path):
+    """Deployed size (log) against held-out accuracy for each terrain method."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    for r in (m for m in methods if not m.get("error")):
+        ax.scatter(r["size_bytes"] / 1000.0, r["test_acc"])
+        ax.annotate(r["name"], (r["size_bytes"] / 1000.0, r["test_acc"]), fontsize=8,
+                    xytext=(4, 2), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_xlabel("size as deployed (kB; pickle or .tflite)")
+    ax.set_ylabel("test accuracy")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _row(cells):
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def _table(header, rows):
+    return "\n".join([_row(header), _row(["---"] * len(header)), *(_row(r) for r in rows)])
+
+
+def _n(e):
+    return "%.2f / %.2f / %.2f" % (e["mae_fx"], e["mae_fy"], e["mae_fz"])
+
+
+def table_i(rows):
+    """Table I: structure, parameters, validation MAE (normalised), test MAE (N), estimated time."""
+    out = []
+    for i, r in enumerate(rows, 1):
+        pub = r.get("published")
+        out.append([i, r["structure"], "{:,}".format(r["params"]), "%.4f" % r["val_nmae"],
+                    _n(r["test"]) if r.get("test") else "-", "%.0f" % r["est_us"],
+                    "%.4f / %s" % (pub[0], pub[1]) if pub else "-"])
+    return _table(["#", "structure (input, widths)", "parameters", "val MAE (norm.)",
+                   "test MAE fx / fy / fz (N)", "est. inference (us)",
+                   "published MAE / us"], out)
+
+
+def table_ii(methods):
+    """Table II: method, size, CV mean and std, test accuracy (+ published figures)."""
+    out = []
+    for r in methods:
+        pub = PUBLISHED_TABLE_II.get(r["name"])
+        if r.get("error"):
+            out.append([r["name"], "-", "-", "-", "-", "%.3f / %.3f / %.3f" % pub if pub else "-",
+                         "failed: " + r["error"], "%.1f s" % r["search_s"]])
+            continue
+        out.append([r["name"], "{:,} ({})".format(r["size_bytes"], r["size_kind"]),
+                    "%.3f" % r["cv_mean"], "%.3f" % r["cv_std"], "%.3f" % r["test_acc"],
+                    "%.3f / %.3f / %.3f" % pub if pub else "-",
+                    ", ".join("%s=%s" % (k.replace("clf__", ""), v) for k, v in r["params"].items()),
+                    "%d in %.1f s" % (r["n_configs"], r["search_s"])])
+    return _table(["method", "size bytes (as deployed)", "CV mean", "CV std", "test acc",
+                   "published kB / CV mean / std", "chosen", "search (configs, time)"], out)
+
+
+def _errors_table(named):
+    rows = [[name, "%.2f" % e["mae_fx"], "%.2f" % e["mae_fy"], "%.2f" % e["mae_fz"],
+             "%.2f +- %.2f" % (e["mae_mag"], e["std_mag"]),
+             "%.2f / %.2f / %.2f" % (e["pct_fx"], e["pct_fy"], e["pct_fz"]), e["n"]]
+            for name, e in named]
+    return _table(["", "MAE fx (N)", "MAE fy (N)", "MAE fz (N)", "magnitude MAE +- std (N)",
+                   "% of range fx / fy / fz", "frames"], rows)
+
+
+def force_section(f):
+    pub = {"fx": 1.86, "fy": 1.92, "fz": 2.05}
+    assert pub == PUBLISHED_TEST_MAE_N
+    lines = ["## Force", "",
+             "Model: %s (%s parameters, %s MACs), trained %d epochs (early stopping), labels min-max "
+             "normalised per axis. Split 80/10/10 by %d contiguous time blocks (gap %d frames)."
+             % (f["structure"], "{:,}".format(f["params"]), "{:,}".format(f["macs"]), f["epochs"],
+                f["split"]["blocks"], f["split"]["gap"]), "",
+             "### Test error beside the published one", "",
+             _errors_table([("virtual paw, FC network (float32 TFLite in TFLM)", f["test"]),
+                            ("virtual paw, ridge baseline (alpha %g)" % f["ridge"]["alpha"], f["ridge"]["test"])]),
+             "",
+             _table(["axis", "virtual paw test MAE (N)", "published test MAE (N)"],
+                    [[a, "%.2f" % f["test"]["mae_" + a], "%.2f" % PUBLISHED_TEST_MAE_N[a]] for a in AXES]),
+             "",
+             "The published figures are on the real paw's rig data (17,975 frames); ours are on "
+             "the virtual paw, so they show that the pipeline works and how hard the simulated "
+             "problem is, not the accuracy of a real sole.", "",
+             "### Table I (structures of the published grid)", "",
+             table_i(f["table_i"]), "",
+             "Estimated inference time is the emulator's cost model (`CostModel.tflm(macs)`: "
+             "%.0f us fixed + %.3f us per MAC, BN folded), an estimate, not a measurement; the "
+             "published column is measured on the board (1,000 runs)."
+             % (f["cost_model"]["invoke_us"], f["cost_model"]["mac_us"]), ""]
+    if f.get("cross_unit"):
+        c = f["cross_unit"]
+        lines += ["### Another unit (manufacturing variation)", "",
+                  _errors_table([("unit %s (trained on), test split" % c["train_unit"], f["test"]),
+                                 ("unit %s, same model, no calibration" % c["unit"], c["other"])]), "",
+                  "Magnitude MAE grows by a factor %.1f on unit %s." % (c["other"]["mae_mag"] / f["test"]["mae_mag"], c["unit"]), ""]
+    if f.get("calibration"):
+        c = f["calibration"]
+        lines += ["### Per-unit calibration (unit %s, %d frames)" % (c["unit"], c["n_calib"]), "",
+                  _errors_table([("shipped model, zero-shot", c["zero_shot"]),
+                                 ("shipped model fine-tuned on the %d frames" % c["n_calib"], c["fine_tuned"]),
+                                 ("trained from scratch on the same %d frames" % c["n_calib"], c["scratch"])]), "",
+                  "Test frames: the %d frames recorded after the calibration frames." % c["n_test"], ""]
+    e = f["export"]
+    lines += ["### Export", "",
+              "- float32 `.tflite`: %s bytes, ops %s; TFLM vs Keras max abs difference %.2g (tolerance 1e-4) "
+              "on %d test frames; firmware input path (emulator `%s` shim on emulated images) vs "
+              "training features: max abs difference %s." % (
+                  "{:,}".format(e["bytes"]), ", ".join(e["ops"]), e["tflm_vs_keras"], e["n_checked"],
+                  e.get("firmware_module", "tf"), "%.2g" % e["firmware_path"] if e.get("firmware_path") is not None else "not checked"),
+              ]
+    if e.get("int8"):
+        q = e["int8"]
+        lines += ["- int8 (not shipped; representative set of %d training frames): %s bytes, "
+                  "test MAE %s N (change %+.2f / %+.2f / %+.2f N)." % (
+                      q["representative"], "{:,}".format(q["bytes"]), _n(q["test"]),
+                      q["test"]["mae_fx"] - f["test"]["mae_fx"], q["test"]["mae_fy"] - f["test"]["mae_fy"],
+                      q["test"]["mae_fz"] - f["test"]["mae_fz"])]
+    lines += ["", "![force errors](force_errors.png)", "", "![force time series](force_timeseries.png)", ""]
+    return lines
+
+
+def terrain_section(t):
+    net = next(r for r in t["methods"] if r["name"] == "Neural network")
+    return ["## Terrain", "",
+            "%d clips (%s), 13 mean MFCCs from the firmware's own code. Stratified 80/20 split; "
+            "hyper-parameters by stratified 5-fold CV grid search on the 80%%; CV mean/std of the "
+            "chosen configuration; test accuracy on the held-out 20%% (%d clips)."
+            % (t["n_clips"], ", ".join(t["labels"]), t["n_test"]), "",
+            "### Table II", "", table_ii(t["methods"]), "",
+            "Size: pickled scikit-learn pipeline (StandardScaler included) for the classical "
+            "methods, float32 `.tflite` bytes for the network (the shipped `models/terrain.tflite`). "
+            "The published sizes are of the authors' files (kB) and are given for the form only.", "",
+            "Shipped network: test accuracy %.3f; TFLM vs Keras max abs difference %.2g on the test "
+            "clips' probabilities." % (net["test_acc"], t["export"]["tflm_vs_keras"]), "",
+            "![terrain confusion](terrain_confusion.png)", "", "![size vs accuracy](terrain_size_accuracy.png)", ""]
+
+
+def write(summary, reports_dir):
+    """Write ``training.md`` and ``metrics.json`` under ``reports_dir``; returns the md path."""
+    os.makedirs(reports_dir, exist_ok=True)
+    with open(os.path.join(reports_dir, "metrics.json"), "w") as f:
+        json.dump(summary, f, indent=2, sort_keys=True)
+        f.write("\n")
+    d = summary["dataset"]
+    lines = ["# Training report", "",
+             "Trained on the **virtual paw** (`%s`, unit %s, %s frames, %s clips), not on a real sole. "
+             "Generated by `make train` in %.0f s on %s." % (
+                 d["root"], d["unit"], "{:,}".format(d["frames"]), d["clips"], summary["seconds"]["total"],
+                 summary["host"]), "",
+             "Stage times (s): " + ", ".join("%s %.0f" % kv for kv in summary["seconds"].items()), ""]
+    if summary.get("reproducibility"):
+        r = summary["reproducibility"]
+        lines += ["Reproducibility: compared with the previous run's `metrics.json`: %s (tolerance: force "
+                  "MAE +-%.2f N per axis, terrain test accuracy +-%.2f)." % (r["verdict"], r["tol_n"], r["tol_acc"]), ""]
+    if "force" in summary:
+        lines += force_section(summary["force"])
+    if "terrain" in summary:
+        lines += terrain_section(summary["terrain"])
+    path = os.path.join(reports_dir, "training.md")
+    with open(path, "w") as f:
+        f.write("\n".join(lines))
+    return path

@@ -1,0 +1,44 @@
+"""Train/validation/test split by contiguous time blocks.
+
+Neighbouring camera frames (23 ms apart) are near-duplicates, so a random frame split leaks the
+test set into training. Frames are cut, in time order, into ``n_blocks`` contiguous blocks; a
+seeded shuffle deals whole blocks to train, validation and test in the requested proportions,
+and ``gap`` frames are dropped on each side of a boundary between blocks of different sets.
+"""
+import numpy as np
+
+
+def block_split(n, fractions=(0.8, 0.1, 0.1), n_blocks=40, gap=5, seed=0):
+    """Indices (train, val, test) into ``n`` time-ordered samples.
+
+    Each set gets ``round(fraction * n_blocks)`` whole blocks (at least one for a non-zero
+    fraction); blocks are of near-equal length. ``gap`` samples next to a block of another set
+    are left out of both, so no two sets hold neighbouring frames.
+    """
+    fractions = np.asarray(fractions, dtype=float)
+    if fractions.ndim != 1 or np.any(fractions < 0) or not np.isclose(fractions.sum(), 1.0):
+        raise ValueError("fractions must be non-negative and sum to 1, got %r" % (tuple(fractions),))
+    if n < n_blocks:
+        raise ValueError("need at least %d samples for %d blocks, got %d" % (n_blocks, n_blocks, n))
+    counts = np.maximum(np.round(fractions * n_blocks).astype(int), (fractions > 0).astype(int))
+    counts[int(np.argmax(counts))] += n_blocks - counts.sum()
+    owner = np.repeat(np.arange(len(fractions)), counts)
+    owner = owner[np.random.default_rng(seed).permutation(n_blocks)]
+    edges = np.linspace(0, n, n_blocks + 1).round().astype(int)
+    label = np.repeat(owner, np.diff(edges))
+    keep = np.ones(n, dtype=bool)
+    for b in range(1, n_blocks):
+        if owner[b] != owner[b - 1]:
+            keep[max(0, edges[b] - gap):edges[b] + gap] = False
+    return tuple(np.flatnonzero(keep & (label == k)) for k in range(len(fractions)))
+
+
+def runs(indices):
+    """Contiguous runs in sorted ``indices`` as a list of (start, stop) pairs."""
+    indices = np.asarray(indices)
+    if indices.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(indices) != 1)
+    starts = np.concatenate([[indices[0]], indices[breaks + 1]])
+    stops = np.concatenate([indices[breaks] + 1, [indices[-1] + 1]])
+    return list(zip(starts.tolist(), stops.tolist()))

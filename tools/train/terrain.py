@@ -1,0 +1,167 @@
+"""The nine published terrain classifiers, their searches, cross-validation and deployed size.
+
+Protocol (as published): a stratified 80/20 split; on the 80% each method's hyper-parameters
+are chosen by stratified 5-fold cross-validation (grid search) and the chosen configuration's
+5-fold mean and standard deviation of accuracy are reported; the refitted model is then scored
+once on the held-out 20%. Features are the 13 mean MFCCs of :func:`tools.features.audio_features`,
+standardised with the training statistics (for scikit-learn models a ``StandardScaler`` inside
+the pipeline; for the network the statistics go into the sidecar, as the firmware applies them).
+
+Size as deployed: ``pickle`` bytes of the fitted scikit-learn pipeline (scaler included) for the
+eight classical methods, ``.tflite`` bytes (float32) for the network.
+"""
+import pickle
+import time
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.discriminant_analysis import QuadraticDiscriminantAnalysis
+from sklearn.ensemble import AdaBoostClassifier, RandomForestClassifier
+from sklearn.model_selection import GridSearchCV, StratifiedKFold, train_test_split
+from sklearn.naive_bayes import GaussianNB
+from sklearn.neighbors import KNeighborsClassifier, NearestCentroid
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC
+from sklearn.tree import DecisionTreeClassifier
+
+NETWORK = "Neural network"
+
+
+class TerrainNet(ClassifierMixin, BaseEstimator):
+    """13 -> Dense 16 + BN + ReLU -> Dense 16 + BN + ReLU -> Dense 6 softmax, as a scikit-learn
+    classifier (so the same search and CV apply). Inputs are raw MFCCs; ``fit`` standardises
+    them with the training mean/std (``mean_``, ``std_``) which the sidecar carries."""
+
+    def __init__(self, hidden=16, lr=1e-2, epochs=150, batch=32, seed=0):
+        self.hidden = hidden
+        self.lr = lr
+        self.epochs = epochs
+        self.batch = batch
+        self.seed = seed
+
+    def build(self, n_in, n_out, batch_size=None):
+        import keras
+        x = inp = keras.Input((n_in,), batch_size=batch_size, name="mfcc")
+        for _ in range(2):
+            x = keras.layers.Dense(self.hidden)(x)
+            x = keras.layers.BatchNormalization()(x)
+            x = keras.layers.ReLU()(x)
+        return keras.Model(inp, keras.layers.Dense(n_out, activation="softmax", name="terrain")(x))
+
+    def fit(self, x, y):
+        import keras
+        keras.utils.set_random_seed(self.seed)
+        self.classes_ = np.unique(y)
+        x = np.asarray(x, dtype=np.float64)
+        self.mean_ = x.mean(axis=0)
+        self.std_ = np.where(x.std(axis=0) > 0, x.std(axis=0), 1.0)
+        self.model_ = self.build(x.shape[1], len(self.classes_))
+        self.model_.compile(optimizer=keras.optimizers.Adam(self.lr),
+                            loss="sparse_categorical_crossentropy")
+        target = np.searchsorted(self.classes_, y)
+        self.model_.fit(self.standardise(x), target, epochs=self.epochs, batch_size=self.batch,
+                        shuffle=True, verbose=0)
+        return self
+
+    def standardise(self, x):
+        return ((np.asarray(x, dtype=np.float64) - self.mean_) / self.std_).astype(np.float32)
+
+    def predict_proba(self, x):
+        return np.asarray(self.model_.predict(self.standardise(x), batch_size=1024, verbose=0))
+
+    def predict(self, x):
+        return self.classes_[np.argmax(self.predict_proba(x), axis=1)]
+
+
+def _pipe(clf):
+    return Pipeline([("scale", StandardScaler()), ("clf", clf)])
+
+
+def methods(seed=0, full=False):
+    """name -> (estimator, parameter grid); ``full`` widens the grids (``make grid``)."""
+    w = (lambda small, big: big) if full else (lambda small, big: small)
+    return {
+        "SVM": (_pipe(SVC(random_state=seed)),
+                {"clf__C": w([1, 10, 100], [0.1, 1, 3, 10, 30, 100, 300]),
+                 "clf__gamma": w(["scale", 0.02], ["scale", 0.005, 0.02, 0.05, 0.1])}),
+        "k-NN": (_pipe(KNeighborsClassifier()),
+                 {"clf__n_neighbors": w([3, 5, 9], [1, 3, 5, 7, 9, 15]),
+                  "clf__weights": ["uniform", "distance"]}),
+        "Random forest": (_pipe(RandomForestClassifier(random_state=seed)),
+                          {"clf__n_estimators": w([50, 100], [25, 50, 100, 200]),
+                           "clf__max_depth": w([None, 8], [None, 4, 8, 16])}),
+        "AdaBoost": (_pipe(AdaBoostClassifier(random_state=seed)),
+                     {"clf__n_estimators": w([50, 100], [25, 50, 100, 200]),
+                      "clf__learning_rate": w([0.5, 1.0], [0.1, 0.3, 0.5, 1.0])}),
+        "Decision tree": (_pipe(DecisionTreeClassifier(random_state=seed)),
+                          {"clf__max_depth": w([4, 8, None], [2, 4, 6, 8, 12, None]),
+                           "clf__min_samples_leaf": w([1, 4], [1, 2, 4, 8])}),
+        "Gaussian naive Bayes": (_pipe(GaussianNB()),
+                                 {"clf__var_smoothing": w([1e-9, 1e-3], [1e-9, 1e-6, 1e-3, 1e-2, 1e-1])}),
+        "QDA": (_pipe(QuadraticDiscriminantAnalysis()),
+                {"clf__reg_param": w([0.0, 0.1, 0.5], [0.0, 0.01, 0.05, 0.1, 0.3, 0.5, 0.9])}),
+        "Template matching": (_pipe(NearestCentroid()),
+                              {"clf__metric": ["euclidean", "manhattan"]}),
+        NETWORK: (TerrainNet(seed=seed),
+                  {"lr": w([1e-2, 3e-3], [3e-2, 1e-2, 3e-3, 1e-3]),
+                   "epochs": w([150], [100, 150, 300])}),
+    }
+
+
+def holdout(y, test_size=0.2, seed=0):
+    """Stratified (train, test) index arrays."""
+    idx = np.arange(len(y))
+    return train_test_split(idx, test_size=test_size, stratify=y, random_state=seed)
+
+
+def search(estimator, grid, x, y, folds=5, seed=0):
+    """Grid search by stratified k-fold CV; returns the fitted ``GridSearchCV``."""
+    cv = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
+    return GridSearchCV(estimator, grid, cv=cv, scoring="accuracy", n_jobs=1, refit=True).fit(x, y)
+
+
+def deployed_size(name, estimator, tflite_bytes=None):
+    """(bytes, kind) of a fitted model as deployed."""
+    if name == NETWORK:
+        return len(tflite_bytes), "tflite float32"
+    return len(pickle.dumps(estimator)), "pickle"
+
+
+def compare(x, y, seed=0, full=False, names=None, tflite=None, progress=True):
+    """Search, cross-validate and test every method; list of result dicts.
+
+    ``tflite(fitted TerrainNet) -> bytes`` exports the network for its size (required when the
+    network is among ``names``). Each result: name, params, cv_mean, cv_std, test_acc,
+    size_bytes, size_kind, search_s, n_configs, estimator, y_test, y_pred; a method whose every
+    configuration fails to fit gets NaN figures and ``error``."""
+    from tqdm.auto import tqdm
+    table = methods(seed=seed, full=full)
+    names = list(table) if names is None else list(names)
+    tr, te = holdout(y, seed=seed)
+    results = []
+    for name in tqdm(names, desc="terrain methods", unit="method", disable=not progress):
+        estimator, grid = table[name]
+        t0 = time.perf_counter()
+        try:
+            gs = search(estimator, grid, x[tr], y[tr], seed=seed)
+        except ValueError as e:         # every configuration failed (e.g. QDA on tiny classes)
+            results.append({"name": name, "params": {}, "cv_mean": float("nan"), "cv_std": float("nan"),
+                            "test_acc": float("nan"), "size_bytes": 0, "size_kind": "-",
+                            "search_s": time.perf_counter() - t0, "n_configs": 0, "estimator": None,
+                            "y_test": y[te], "y_pred": None,
+                            "error": str(e).strip().splitlines()[-1][:200]})
+            continue
+        best = gs.best_estimator_
+        y_pred = best.predict(x[te])
+        size, kind = deployed_size(name, best, tflite(best) if name == NETWORK else None)
+        results.append({
+            "name": name, "params": gs.best_params_,
+            "cv_mean": float(gs.cv_results_["mean_test_score"][gs.best_index_]),
+            "cv_std": float(gs.cv_results_["std_test_score"][gs.best_index_]),
+            "test_acc": float(np.mean(y_pred == y[te])),
+            "size_bytes": int(size), "size_kind": kind,
+            "search_s": time.perf_counter() - t0, "n_configs": len(gs.cv_results_["params"]),
+            "estimator": best, "y_test": y[te], "y_pred": y_pred,
+        })
+    return results

@@ -1,0 +1,35 @@
+"""``python -m tools.virtual_paw dataset|preview``: write a dataset or the preview image."""
+import argparse
+import sys
+
+from tools.virtual_paw.generate import DEFAULT_CLIPS_PER_CLASS, DEFAULT_FRAMES
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m tools.virtual_paw", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    d = sub.add_parser("dataset", help="write a dataset directory (docs/dataset_format.md)")
+    d.add_argument("--out", required=True, help="output directory")
+    d.add_argument("--frames", type=int, default=DEFAULT_FRAMES)
+    d.add_argument("--clips-per-class", type=int, default=DEFAULT_CLIPS_PER_CLASS)
+    d.add_argument("--unit", type=int, default=0, help="unit seed (which physical paw)")
+    d.add_argument("--seed", type=int, default=0, help="scenario seed")
+    p = sub.add_parser("preview", help="write the contact sheet and terrain spectrograms")
+    p.add_argument("--out", required=True, help="PNG file")
+    p.add_argument("--unit", type=int, default=0)
+    args = ap.parse_args(argv)
+    if args.command == "dataset":
+        from tools.virtual_paw.generate import generate
+        if args.frames < 0 or args.clips_per_class < 0:
+            ap.error("--frames and --clips-per-class must be >= 0")
+        n, m = generate(args.out, args.frames, args.clips_per_class, args.unit, args.seed)
+        print("wrote %d frames and %d clips to %s" % (n, m, args.out))
+    else:
+        from tools.virtual_paw.preview import preview
+        preview(args.out, unit=args.unit)
+        print("wrote %s" % args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,145 @@
+"""The paw's camera: 240x160 grayscale frames of the inked dot lattice inside the sole.
+
+Image formation, for one unit (:class:`tools.virtual_paw.unit.Unit`):
+
+1. Rest pattern: a triangular lattice (pitch, angle, per-dot placement error, missing dots) in
+   sole coordinates, precomputed once per unit together with each dot's radius and ink density.
+2. Deformation: :func:`tools.virtual_paw.elastic.deform` moves and enlarges the dots.
+3. Camera: sole -> image by the unit's offset, rotation and scale about the image centre.
+4. Dots are drawn as discs with a linear edge ramp whose width is the lens blur (edge spread),
+   each as an 11x11 patch taken from a per-unit bank (1/8-pixel offsets, 1/8-pixel radius
+   steps); the patches are summed with one ``np.bincount``.
+5. Light: two side LEDs with inverse-square falloff and the unit's asymmetry, lens vignetting
+   (cos^4) and the sensor's fixed-pattern gain, precomputed; per frame an exposure gain.
+6. Noise: shot + read noise, ``sigma = sqrt(1.0 + 0.04 I)`` DN, drawn from a per-unit pool of
+   normal deviates at a random offset (one slice per frame, so rendering stays ~1 ms).
+7. Quantisation to uint8 with clipping (over-exposure saturates at 255).
+
+Without ``rng`` a frame has no noise and unit exposure: ``render(0, 0, 0)`` is the rest pattern.
+"""
+import numpy as np
+
+from tools.virtual_paw import elastic
+from tools.virtual_paw.unit import Unit
+
+HEIGHT, WIDTH = 160, 240
+PATCH = 11                      # dot patch size; radius * max scale + blur must stay < 5.5 px
+PAD = PATCH                     # canvas margin so patches never leave the canvas
+NOISE_POOL = 1 << 18
+SUBPIXEL = 8                    # dot positions are drawn to 1/8 pixel
+R_MIN, R_STEP = 1.0, 0.125      # dot radius bank (px)
+
+
+class Camera:
+    """Renders frames of one unit. ``unit`` is a :class:`Unit` or its seed."""
+
+    def __init__(self, unit=0):
+        self.unit = unit if isinstance(unit, Unit) else Unit(unit)
+        u = self.unit
+        rng = np.random.default_rng(u.pattern_seed)
+        th = np.radians(u.camera_rotation)
+        self._m = (u.camera_scale * np.array([[np.cos(th), -np.sin(th)],
+                                              [np.sin(th), np.cos(th)]])).astype(np.float32)
+        self._t = (np.array([WIDTH / 2.0, HEIGHT / 2.0]) + u.camera_offset).astype(np.float32)
+        self.rest = self._lattice(rng)
+        n = len(self.rest)
+        self.radius = (u.dot_radius * rng.normal(1.0, 0.05, n)).astype(np.float32)
+        self.ink = np.clip(u.ink_contrast * rng.normal(1.0, 0.06, n), 0.2, 0.95).astype(np.float32)
+        self.light = self._illumination(rng)
+        self.sigma = np.sqrt(1.0 + 0.04 * self.light).astype(np.float32)
+        self._noise = rng.standard_normal(NOISE_POOL + HEIGHT * WIDTH, dtype=np.float32)
+        k = np.arange(PATCH) - PATCH // 2
+        self._kidx = (k[:, None] * (WIDTH + 2 * PAD) + k[None, :])[None]
+        self._sprites = self._sprite_bank(k)
+        self._lo = np.float32(PATCH // 2 - PAD)
+        self._hi = np.array([WIDTH, HEIGHT], np.float32) + (PAD - PATCH // 2 - 1)
+
+    def _lattice(self, rng):
+        """Rest dot centres (n, 2) in sole pixels: the dots that fall inside the padded canvas."""
+        u = self.unit
+        p = u.lattice_pitch
+        span = 1.45 * np.hypot(WIDTH, HEIGHT) / 2.0
+        rows = np.arange(-int(span / (p * 0.866)) - 1, int(span / (p * 0.866)) + 2)
+        cols = np.arange(-int(span / p) - 1, int(span / p) + 2)
+        j, i = np.meshgrid(rows, cols, indexing="ij")
+        pts = np.stack([(i + 0.5 * (j % 2)) * p, j * p * np.sqrt(3.0) / 2.0], -1).reshape(-1, 2)
+        a = np.radians(u.lattice_angle)
+        pts = pts @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+        pts += rng.normal(0.0, u.jitter, pts.shape)
+        img = self.to_image(pts)
+        margin = PAD - PATCH // 2 - 1
+        keep = ((img[:, 0] > -margin) & (img[:, 0] < WIDTH + margin) &
+                (img[:, 1] > -margin) & (img[:, 1] < HEIGHT + margin))
+        keep &= rng.random(len(pts)) >= u.missing_fraction
+        return pts[keep].astype(np.float32)
+
+    def _illumination(self, rng):
+        """Background brightness (H, W) in DN: two LEDs, vignetting, fixed-pattern gain."""
+        u = self.unit
+        y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float64)
+        light = np.zeros_like(x)
+        for side, gain in ((-1, 1.0 - u.led_asymmetry / 2), (1, 1.0 + u.led_asymmetry / 2)):
+            lx, ly, h = WIDTH / 2.0 + side * 150.0, HEIGHT / 2.0, 90.0
+            light += gain * h ** 3 / ((x - lx) ** 2 + (y - ly) ** 2 + h * h) ** 1.5
+        r2 = ((x - WIDTH / 2.0) ** 2 + (y - HEIGHT / 2.0) ** 2) / (1.3 * WIDTH) ** 2
+        light *= 1.0 / (1.0 + r2) ** 2
+        light *= u.led_brightness / light.max()
+        light *= 1.0 + 0.01 * rng.standard_normal(light.shape)
+        return light.astype(np.float32)
+
+    def _sprite_bank(self, k):
+        """Dot coverage patches (radius, sub-row, sub-column, PATCH, PATCH): a disc with a linear
+        edge ramp as wide as the lens blur, at every 1/SUBPIXEL offset and R_STEP radius."""
+        blur = self.unit.focus_blur
+        radii = np.arange(R_MIN, PATCH // 2 - blur / 2 + R_STEP / 2, R_STEP)
+        off = np.arange(SUBPIXEL) / SUBPIXEL
+        dy = k[None, :] - off[:, None]
+        dist = np.sqrt(dy[:, None, :, None] ** 2 + dy[None, :, None, :] ** 2)
+        cover = (radii[:, None, None, None, None] - dist[None]) / blur + 0.5
+        return np.clip(cover, 0.0, 1.0).astype(np.float32)
+
+    def to_image(self, points):
+        """Map sole points (n, 2) to image pixels (x = column, y = row)."""
+        return points @ self._m.T + self._t
+
+    def contact_centre(self, roll, pitch):
+        """Image position (x, y) of the contact centre for roll and pitch in degrees."""
+        return self.to_image(np.array([elastic.contact_centre(roll, pitch)], np.float32))[0]
+
+    def dots(self, fx=0.0, fy=0.0, fz=0.0, roll=0.0, pitch=0.0, yaw=0.0):
+        """Deformed dot centres (n, 2) in image pixels and radii (n,) in pixels.
+
+        ``yaw`` is accepted for a uniform signature: with forces in the paw frame it does not
+        change the image (see :mod:`tools.virtual_paw.elastic`).
+        """
+        du, scale = elastic.deform(self.rest, fx, fy, fz, roll, pitch, self.unit.stiffness)
+        return self.to_image(self.rest + du), self.radius * scale * self.unit.camera_scale
+
+    def render(self, fx=0.0, fy=0.0, fz=0.0, roll=0.0, pitch=0.0, yaw=0.0, rng=None):
+        """One uint8 frame (160, 240) for a paw-frame force (N) and orientation (deg)."""
+        xy, rad = self.dots(fx, fy, fz, roll, pitch, yaw)
+        s = np.round((np.clip(xy, self._lo, self._hi) + PAD) * SUBPIXEL).astype(np.intp)
+        base, frac = np.divmod(s, SUBPIXEL)
+        ri = np.clip(np.round((rad - R_MIN) / R_STEP).astype(np.intp), 0, len(self._sprites) - 1)
+        cover = self._sprites[ri, frac[:, 1], frac[:, 0]] * self.ink[:, None, None]
+        idx = (base[:, 1] * (WIDTH + 2 * PAD) + base[:, 0])[:, None, None] + self._kidx
+        ink = np.bincount(idx.ravel(), cover.ravel(), (HEIGHT + 2 * PAD) * (WIDTH + 2 * PAD))
+        ink = ink.reshape(HEIGHT + 2 * PAD, WIDTH + 2 * PAD)[PAD:PAD + HEIGHT, PAD:PAD + WIDTH]
+        img = self.light * (1.0 - np.minimum(ink, 1.0)).astype(np.float32)
+        if rng is not None:
+            img *= np.float32(np.exp(rng.normal(0.0, 0.02)))
+            off = int(rng.integers(NOISE_POOL))
+            img += self.sigma * self._noise[off:off + HEIGHT * WIDTH].reshape(HEIGHT, WIDTH)
+        return np.clip(img + 0.5, 0, 255).astype(np.uint8)
+
+    def render_batch(self, poses, rng=None, progress=False):
+        """Frames (N, 160, 240) for ``poses`` (N, 6) of fx, fy, fz, roll, pitch, yaw."""
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 6)
+        out = np.empty((len(poses), HEIGHT, WIDTH), np.uint8)
+        it = range(len(poses))
+        if progress:
+            from tqdm import tqdm
+            it = tqdm(it, desc="frames", unit="frame")
+        for i in it:
+            out[i] = self.render(*poses[i], rng=rng)
+        return out

@@ -1,0 +1,45 @@
+"""Write a virtual-paw dataset (``python -m tools.virtual_paw dataset``).
+
+Frames: :func:`tools.virtual_paw.gait.dataset_poses` (walking stance and rig sweeps, time
+ordered) rendered by the unit's camera with sensor noise. Clips: ``clips_per_class`` 1-s clips
+per terrain, one impact each at a random time in 0.2..0.6 s, with the unit's microphone gain.
+Each frame and clip has its own random stream derived from ``seed``, so the same arguments give
+the same bytes.
+"""
+import numpy as np
+from tqdm import tqdm
+
+from tools.dataset import TERRAINS, DatasetWriter
+from tools.virtual_paw import microphone
+from tools.virtual_paw.camera import Camera
+from tools.virtual_paw.gait import dataset_poses
+
+DEFAULT_FRAMES = 18000
+DEFAULT_CLIPS_PER_CLASS = 47
+GENERATOR_VERSION = 1
+
+
+def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS, unit=0, seed=0,
+             progress=True):
+    """Write the dataset to directory ``out``; returns the number of (frames, clips) written."""
+    camera = Camera(unit)
+    extra = {"unit_seed": int(unit), "seed": int(seed), "source": "virtual_paw",
+             "provenance": {"generator": "tools.virtual_paw", "generator_version": GENERATOR_VERSION,
+                            "frames": int(frames), "clips_per_class": int(clips_per_class),
+                            "unit": camera.unit.describe()}}
+    t_us, poses = dataset_poses(frames, seed)
+    with DatasetWriter(out, extra) as writer:
+        bar = tqdm(total=len(t_us) + clips_per_class * len(TERRAINS), desc="virtual paw dataset",
+                   unit="item", disable=not progress)
+        for i in range(len(t_us)):
+            img = camera.render(*poses[i], rng=np.random.default_rng([int(seed), 1, i]))
+            writer.add_frame(int(t_us[i]), img, *poses[i])
+            bar.update()
+        for k in range(clips_per_class):
+            for c, terrain in enumerate(TERRAINS):
+                rng = np.random.default_rng([int(seed), 2, c, k])
+                samples, info = microphone.clip(terrain, rng, gain=camera.unit.mic_gain)
+                writer.add_clip(terrain, samples, **info)
+                bar.update()
+        bar.close()
+    return len(t_us), clips_per_class * len(TERRAINS)
