@@ -269,12 +269,24 @@ class CostTracer:
         self._hits = {}
         self._line_us = device.cost.line_us
 
-    def __call__(self, frame, event, arg):
-        code = frame.f_code
+    def _wants(self, code):
         hit = self._hits.get(code)
         if hit is None:
             hit = self._hits[code] = code.co_filename.startswith(self.prefix)
-        return self._line if hit else None
+        return hit
+
+    def __call__(self, frame, event, arg):
+        return self._line if self._wants(frame.f_code) else None
+
+    def rearm(self):
+        """Reinstall after CPython dropped the tracer (an exception left it): globally and
+        on the board frames already running."""
+        sys.settrace(self)
+        frame = sys._getframe(1)
+        while frame is not None:
+            if self._wants(frame.f_code):
+                frame.f_trace = self._line
+            frame = frame.f_back
 
     def _line(self, frame, event, arg):
         if event == "line":

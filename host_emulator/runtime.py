@@ -406,10 +406,10 @@ class Device:
             self._update_next()
 
     def _rearm(self):
-        # CPython drops the trace function when an exception leaves it (e.g. a callback
-        # raised between statements and board code caught it): put it back.
+        # CPython drops the trace function when an exception leaves it (a callback raised
+        # between statements and board code caught it): put it back on the next device call.
         if self.tracer is not None and sys.gettrace() is None:
-            sys.settrace(self.tracer)
+            self.tracer.rearm()
 
     # frames and truth ----------------------------------------------------
     def on_frame(self, index, t_us, frame_us=1e6 / 43):
@@ -457,6 +457,8 @@ def device():
     global _current
     if _current is None:
         _current = Device()
+    elif _current.tracer is not None:
+        _current._rearm()
     return _current
 
 

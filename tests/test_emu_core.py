@@ -205,7 +205,7 @@ def test_leds(tmp_path):
             except ValueError as e:
                 print(e)
     """)
-    assert lines(text) == ["255 0 40", "0", "LED(0) doesn't exist", "LED(4) doesn't exist"]
+    assert lines(text) == ["255 0 255", "0", "LED(0) doesn't exist", "LED(4) doesn't exist"]
     log = result.device.state["pyb"]["led_log"]
     assert [entry[1:] for entry in log[:2]] == [(1, 255), (2, 255)]
 
@@ -405,3 +405,43 @@ def test_audio_callback_time_is_measured(tmp_path):
     cost = runtime.CostModel()
     expected_ms = (202 * cost.line_us + 512 * cost.sample_us) / 1e3
     assert result.summary["device_ms_per_callback"] == pytest.approx(expected_ms, abs=0.004)
+
+
+def test_audio_samples_kwarg_sets_the_block_size_in_4_6(tmp_path):
+    result, text = run_board(tmp_path, """
+        import audio, time
+        sizes = []
+        audio.init(samples=256)
+        audio.start_streaming(lambda buf: sizes.append(len(buf)))
+        time.sleep_ms(160)
+        print(len(sizes), sizes[0])
+    """, firmware="4.6")
+    assert lines(text) == ["10 512"]       # 256 samples = 16 ms per block
+
+
+def test_a_callback_exception_surfaces_between_statements_and_accounting_goes_on(tmp_path):
+    result, text = run_board(tmp_path, """
+        import micropython, time
+        def bad(_):
+            raise ValueError("from callback")
+        try:
+            micropython.schedule(bad, 0)
+            x = 1
+            print("not reached")
+        except ValueError as e:
+            print("caught", e)
+        t0 = time.ticks_us()
+        for i in range(100):
+            pass
+        print(time.ticks_diff(time.ticks_us(), t0) > 0)
+    """)
+    assert lines(text) == ["caught from callback", "True"]
+
+
+def test_realtime_paces_device_time_to_the_wall_clock(tmp_path):
+    import time as host_time
+    start = host_time.perf_counter()
+    result, _ = run_board(tmp_path, "import time\nwhile True:\n    time.sleep_ms(10)\n",
+                          seconds=0.3, realtime=True)
+    assert result.exit_code == 0
+    assert host_time.perf_counter() - start >= 0.3

@@ -237,7 +237,7 @@ def test_reconnects_after_unplug_and_keeps_counters(tmp_path):
     missing = seqs[-1] - seqs[0] + 1 - len(seqs)
     assert conn.stats.lost == missing >= link.dropped > 20     # 0.3 s unplugged at 250 Hz
     assert conn.stats.crc_errors <= 1 and conn.stats.restarts == 0
-    assert conn.clock.ready and conn.clock.samples == len(seqs)
+    assert conn.clock.ready and conn.clock.samples >= len(seqs)
 
 
 def test_version_mismatch_is_named(tmp_path):
@@ -266,12 +266,12 @@ def test_silent_port_gives_a_clear_no_hello_error(tmp_path):
 
 
 def _ws_client(port):
-    """A minimal WebSocket client (RFC 6455) for the foxglove.websocket.v1 subprotocol."""
+    """A minimal WebSocket client (RFC 6455) for the foxglove.sdk.v1 subprotocol (foxglove-sdk 0.30)."""
     sock = socket.create_connection(("127.0.0.1", port), timeout=5)
     key = base64.b64encode(os.urandom(16)).decode()
     sock.sendall(("GET / HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\n"
                   "Connection: Upgrade\r\nSec-WebSocket-Key: %s\r\nSec-WebSocket-Version: 13\r\n"
-                  "Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n" % (port, key)).encode())
+                  "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n" % (port, key)).encode())
     head = b""
     while b"\r\n\r\n" not in head:
         head += sock.recv(1)

@@ -57,11 +57,12 @@ def test_orientation_changes_and_slips_happen():
     slips = np.flatnonzero(g.steps["slip"] < 1.5)
     assert 0.03 < len(slips) / len(g.steps["slip"]) < 0.15
     k = slips[0]
-    t0, ts, s = g.steps["t0"][k], g.steps["stance"][k], g.steps["slip"][k]
-    before, _ = g.pose(t0 + (s - 0.05) * ts)
-    after, _ = g.pose(t0 + (s + 0.1) * ts)
-    ratio = np.hypot(*after[:2]) / np.hypot(*before[:2])
-    assert ratio < 0.6                                  # the shear collapses
+    t = g.steps["t0"][k] + (g.steps["slip"][k] + 0.1) * g.steps["stance"][k]
+    slipping = _to_world(g.pose(t)[0])
+    g.steps["slip"][k] = 2.0                            # the same step without its slip
+    gripping = _to_world(g.pose(t)[0])
+    assert slipping[2] == pytest.approx(gripping[2])
+    assert np.hypot(*slipping[:2]) < 0.45 * np.hypot(*gripping[:2])    # the shear collapses
 
 
 def test_yaw_turns_the_shear_seen_by_the_camera():

@@ -111,8 +111,9 @@ class Recorder:
 
 
 def run(firmware="4.4", seconds=20.0, stimulus="virtual:walk", config=None, live=None,
-        flash=None):
-    """Run the firmware; return (RunResult, Recorder, notes)."""
+        flash=None, rx=None):
+    """Run the firmware; return (RunResult, Recorder, notes). ``rx``: host-to-board bytes,
+    ``[(t_us, bytes), ...]`` (``runner.run``)."""
     tmp = None
     notes = []
     if flash is None:
@@ -123,7 +124,8 @@ def run(firmware="4.4", seconds=20.0, stimulus="virtual:walk", config=None, live
     truth.close()
     try:
         result = runner.run(os.path.join(flash, "main.py"), firmware=firmware, seconds=seconds,
-                            flash=flash, stimulus=stimulus, truth=truth.name, on_tx=rec)
+                            flash=flash, stimulus=stimulus, truth=truth.name, on_tx=rec,
+                            rx=rx)
     finally:
         os.remove(truth.name)
         if tmp is not None:

@@ -9,9 +9,11 @@ Behaviour follows ``../shared/research/openmv_api.md`` section 2 and the OpenMV 
   Output is floor(roi.w * x_scale) x floor(roi.h * y_scale) (float32 maths). In place by default;
   a result larger than the buffer raises OSError.
 - Resampling is ``imlib_draw_image`` (``src/omv/imlib/draw.c``): 16.16 fixed-point stepping,
-  ``src_x_frac = floor(65536 / x_scale)``, ``accum_reset = floor((src_x_start << 16) / x_scale)``,
-  source index ``accum >> 16``. Nearest neighbour (hint 0) is a pure gather; BILINEAR and BICUBIC
-  shift the grid by -0x8000 (half a pixel) and clamp neighbours to the ROI; bilinear uses 8-bit
+  ``src_x_frac = floor(65536 / x_scale)``, ``accum_reset = floor((src_x_start << 16) / x_scale)``
+  where ``src_x_start`` includes ``floor(roi.x * x_scale)`` (so a ROI offset is rounded to the
+  destination grid), source index ``accum >> 16``. Nearest neighbour (hint 0) is a pure gather;
+  BILINEAR and BICUBIC subtract 0x8000 (sample at ``i / scale - 0.5``) and clamp neighbours to
+  the ROI; bilinear uses 8-bit
   weights for GRAYSCALE and 5-bit weights per channel for RGB565; bicubic is the 15-bit
   fixed-point Catmull-Rom of draw.c. AREA only shrinks: integer ratios sum whole blocks as the
   firmware's fast path does; fractional ratios use exact-coverage weights (the firmware's slow
@@ -335,7 +337,8 @@ def _parse_to_args(dev, copy_method, args, kwargs):
         got = dict(kwargs)
     else:
         if len(args) > len(_TO_ARGS_44):
-            raise TypeError("function takes at most %d positional arguments" % (len(_TO_ARGS_44) + 1))
+            raise TypeError("function takes at most %d positional arguments"
+                            % (len(_TO_ARGS_44) + 1))
         # slot 11 is read under the keyword "copy_to_fb" by copy() and "copy" by the others
         names = _TO_ARGS_44[:-1] + (("copy_to_fb",) if copy_method else ("copy",))
         got = {k: v for k, v in kwargs.items() if k in names}
@@ -354,7 +357,8 @@ def _to(img, dst_fmt, copy_method, args, kwargs):
     alpha = int(a.get("alpha", 256))
     if not 0 <= alpha <= 256:
         raise ValueError("0 <= alpha <= 256!")
-    if rgb_channel != -1 or a.get("color_palette") is not None or a.get("alpha_palette") is not None:
+    palettes = a.get("color_palette"), a.get("alpha_palette")
+    if rgb_channel != -1 or palettes != (None, None):
         raise NotImplementedError("emulator: rgb_channel and palettes are not emulated")
     hint = int(a.get("hint", 0))
     x_size, y_size = a.get("x_size"), a.get("y_size")
@@ -528,7 +532,8 @@ def _fade(res, fmt, alpha):
     if fmt == RGB565:
         p = res.astype(np.int32)
         r, g, b = (p >> 11) & 0x1F, (p >> 5) & 0x3F, p & 0x1F
-        return (((r * alpha) >> 8) << 11 | ((g * alpha) >> 8) << 5 | ((b * alpha) >> 8)).astype(np.uint16)
+        out = ((r * alpha) >> 8) << 11 | ((g * alpha) >> 8) << 5 | ((b * alpha) >> 8)
+        return out.astype(np.uint16)
     if fmt == GRAYSCALE:
         return ((res.astype(np.int32) * alpha) >> 8).astype(np.uint8)
     return res
@@ -625,9 +630,8 @@ def _area_weights(accum, frac, start, length):
         lo = np.floor(lo)
         hi = np.minimum(lo + (frac >> 16), limit)
     edges = np.arange(limit + 1, dtype=np.float64)
-    w = np.clip(np.minimum(hi[:, None], edges[None, 1:]) - np.maximum(lo[:, None], edges[None, :-1]),
-                0, None)
-    return w
+    overlap = np.minimum(hi[:, None], edges[None, 1:]) - np.maximum(lo[:, None], edges[None, :-1])
+    return np.clip(overlap, 0, None)
 
 
 def _area(src, fmt, ax, ay, roi):

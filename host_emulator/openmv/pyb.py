@@ -43,9 +43,12 @@ class LED:
         self._set(0 if self.intensity() else 255)
 
     def intensity(self, value=None):
+        """No LED of the Nicla has a PWM channel, so, as ``led.c`` does for such LEDs, any
+        value > 0 turns it fully on and the read-back is 255 or 0 (inferred: the board
+        config defines no ``MICROPY_HW_LEDn_PWM``)."""
         if value is None:
             return _pyb_state()["leds"].get(self._id, 0)
-        self._set(max(0, min(255, int(value))))
+        self._set(255 if int(value) > 0 else 0)
         return None
 
 

@@ -91,7 +91,7 @@ class Gait:
             self.steps[k] = np.concatenate([self.steps[k], st[k]])
 
     def _ensure(self, t_us):
-        while not len(self.steps["t0"]) or self.steps["t0"][-1] <= t_us:
+        while not len(self.steps["t0"]) or self.steps["t0"][-1] < t_us:
             self._block()
 
     def horizon_us(self):

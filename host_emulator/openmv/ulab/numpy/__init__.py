@@ -618,7 +618,7 @@ def ndinfo(a):
     print("strides: ", h.strides)
     print("itemsize: ", h.itemsize)
     print("data pointer: 0x%x" % h.ctypes.data)
-    print("type: ", _nd.NAME[a.dtype])
+    print("type: ", "float" if a.dtype == float else _nd.NAME[a.dtype])
 
 
 def _not_emulated(name):

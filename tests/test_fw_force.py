@@ -1,0 +1,82 @@
+"""Force from the firmware equals TFLM inference on the same preprocessed frames.
+
+The firmware runs ``board/main.py`` on the virtual walk with the published force model (both
+profiles: ``tf`` 4.4 and ``ml`` 4.6). Every force message is checked against TFLM (the
+``tflite_micro`` Python runtime, outside the emulator) fed the same camera frame shrunk by
+OpenMV's nearest-neighbour rule (16.16 fixed point: source index ``(i * floor(65536 /
+scale)) >> 16``, scale 45/240 = 30/160 = 0.1875), scaled x/255, de-normalised with the
+sidecar's output scaling.
+"""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from host_emulator import boardlib, runtime
+from tools import emulate
+from tools.virtual_paw.stimulus import make
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+MODEL = SHARED / "reference_models" / "trace_paw" / "Model_30x45_0.tflite"
+FRAME_US = 1e6 / 43
+
+pytestmark = pytest.mark.skipif(not MODEL.exists(), reason="../shared/reference_models is absent")
+
+
+def nearest(frame, w=45, h=30):
+    frac_x = int(np.floor(np.float32(65536.0) / np.float32(w / frame.shape[1])))
+    frac_y = int(np.floor(np.float32(65536.0) / np.float32(h / frame.shape[0])))
+    xs = (np.arange(w) * frac_x) >> 16
+    ys = (np.arange(h) * frac_y) >> 16
+    return frame[ys[:, None], xs[None, :]]
+
+
+class Reference:
+    """TFLM on the published model, with the reference sidecar's output scaling."""
+
+    def __init__(self):
+        from tflite_micro.python.tflite_micro import runtime as tflm
+        self.ip = tflm.Interpreter.from_bytes(MODEL.read_bytes())
+        scaling = json.loads((REPO / "models" / "reference" / "force.json").read_text())[
+            "output"]["scaling"]
+        self.lo = np.array(scaling["min"], np.float32)
+        self.span = np.array(scaling["max"], np.float32) - self.lo
+
+    def force(self, frame):
+        x = (nearest(frame).astype(np.float32) * (np.float32(1.0) / np.float32(255.0)))
+        self.ip.set_input(x.reshape(1, 30, 45, 1), 0)
+        self.ip.invoke()
+        return np.asarray(self.ip.get_output(0)).reshape(3) * self.span + self.lo
+
+
+@pytest.mark.parametrize("profile", ["4.4", "4.6"])
+def test_force_messages_equal_tflm_on_the_same_frames(profile):
+    result, rec, notes = emulate.run(profile, seconds=1.5, stimulus="virtual:walk,seed=2")
+    assert result.error is None
+    forces = rec.of("force")
+    assert len(forces) >= 40
+    walk = make(seed=2)
+    ref = Reference()
+    worst = 0.0
+    for m in forces:
+        k = int(round(m.t_device_us / FRAME_US - 0.25))
+        frame = walk.frame(k, int(k * FRAME_US))
+        want = ref.force(frame)
+        got = np.array([m.fx, m.fy, m.fz])
+        worst = max(worst, float(np.max(np.abs(got - want))))
+    assert worst < 1e-3, worst
+
+
+@pytest.mark.parametrize("profile", ["4.4", "4.6"])
+def test_prepare_is_openmv_nearest_neighbour_in_place(profile):
+    dev = runtime.Device(profile)
+    force = boardlib.load("force", flash=str(REPO / "board"), device=dev)
+    from host_emulator.openmv import image
+    frame = np.random.default_rng(0).integers(0, 256, (160, 240), dtype=np.uint8)
+    img = image.Image(240, 160, image.GRAYSCALE, buffer=bytearray(frame.tobytes()))
+    contract = {"input": {"resize": {"method": "nearest", "width": 45, "height": 30}}}
+    small = force.prepare(img, contract)
+    assert (small.width(), small.height()) == (45, 30)
+    assert np.array_equal(image.pixels(small), nearest(frame))

@@ -1,0 +1,165 @@
+"""The firmware loop under the emulator: long walks, faults, requests.
+
+Models: the published force model, and for terrain the published audio model under a probe
+sidecar with this project's features (``tools.emulate.probe_terrain_contract``; its labels are
+meaningless, only the terrain path is exercised), unless trained models are in ``models/``.
+"""
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from host_emulator import boardlib, runtime, stimulus
+from tools import emulate
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+BOARD = str(REPO / "board")
+pytestmark = pytest.mark.skipif(not (SHARED / "reference_models").exists(),
+                                reason="../shared/reference_models is absent")
+
+
+def _faults():
+    return boardlib.load("faults", flash=BOARD, device=runtime.Device("4.4"))
+
+
+def _protocol():
+    return boardlib.load("protocol", flash=BOARD, device=runtime.Device("4.4"))
+
+
+def _run_on_device(tmp_path, dev, config=None, main=None, **stage_kw):
+    """Run main.py of a staged flash on a device the test prepared (e.g. a camera fault)."""
+    flash, _ = emulate.stage(str(tmp_path), config, **stage_kw)
+    if main is not None:
+        (tmp_path / "main.py").write_text(main)
+    rec = emulate.Recorder()
+    dev.serial.sinks.append(rec)
+    runtime.set_device(dev)
+    try:
+        boardlib.run_script(os.path.join(flash, "main.py"), flash, dev)
+    except runtime.TimeLimit:
+        pass
+    rec.decoder.feed(b"", final=True)
+    return rec
+
+
+@pytest.mark.parametrize("profile, seconds", [("4.4", 60), ("4.6", 30)])
+def test_long_walk_drops_nothing_and_reports_every_impact_in_time(profile, seconds):
+    result, rec, _ = emulate.run(profile, seconds=seconds, stimulus="virtual:walk,seed=4")
+    assert result.error is None
+    fig = emulate.score(result, rec)
+    assert result.summary["frames_dropped"] == 0
+    assert result.summary["callbacks_dropped"] == 0
+    status = rec.of("status")
+    assert len(status) >= seconds - 2
+    last = status[-1]
+    assert last.frames_dropped == 0 and last.audio_dropped == 0 and last.loop_errors == 0
+    assert last.faults == 0, last.fault_text
+    assert abs(last.fps - 43.0) < 0.5
+    assert fig["force_messages"] >= 43 * (seconds - 1)
+    assert fig["impacts_detected"] >= 0.98 * fig["impacts_true"]
+    assert fig["impacts_false"] <= 0.01 * fig["impacts_true"]
+    assert fig["latency_ms_max"] <= 100.0
+    # heap flat: free heap after start-up varies by less than 1 kB
+    heap = [m.heap_free for m in status[3:]]
+    assert max(heap) - min(heap) < 1024, (min(heap), max(heap))
+    assert rec.decoder.stats.crc_errors == 0 and rec.decoder.stats.lost == 0
+
+
+def test_missing_force_model_keeps_terrain_running(tmp_path):
+    F = _faults()
+    dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=6)
+    flash, _ = emulate.stage(str(tmp_path))
+    os.remove(os.path.join(flash, "models", "force.json"))
+    rec = _run_on_device(tmp_path, dev)
+    assert rec.of("force") == []
+    assert len(rec.of("terrain")) >= 4
+    last = rec.of("status")[-1]
+    assert last.faults == F.FORCE_MODEL and last.fault_text == "force.json: missing"
+
+
+def test_corrupt_force_model_is_a_fault(tmp_path):
+    F = _faults()
+    dev = runtime.Device("4.6", stimulus=stimulus.parse("virtual:walk"), seconds=3)
+    flash, _ = emulate.stage(str(tmp_path))
+    with open(os.path.join(flash, "models", "Model_30x45_0.tflite"), "r+b") as f:
+        f.seek(5000)
+        f.write(b"\x00\x01\x02")
+    rec = _run_on_device(tmp_path, dev)
+    last = rec.of("status")[-1]
+    assert last.faults == F.FORCE_MODEL
+    assert "differs from sidecar" in last.fault_text
+    assert rec.of("hello")[0].models.keys() == {"terrain"}
+
+
+def test_absent_camera_keeps_terrain_running(tmp_path):
+    F = _faults()
+    dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=6)
+    dev.camera_fault = "absent"
+    rec = _run_on_device(tmp_path, dev)
+    assert rec.of("force") == []
+    assert len(rec.of("terrain")) >= 4
+    last = rec.of("status")[-1]
+    assert last.faults == F.CAMERA
+    assert last.fault_text.startswith("camera: RuntimeError Failed to detect")
+
+
+def test_camera_timeouts_are_reported_and_audio_goes_on(tmp_path):
+    F = _faults()
+    dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=8)
+    dev.camera_fault = "timeout"
+    rec = _run_on_device(tmp_path, dev, config={"tasks": {"force": True, "terrain": True}})
+    status = rec.of("status")
+    assert status and all(m.faults & F.CAMERA for m in status)
+    assert "Frame capture has timed out" in status[-1].fault_text
+    assert status[-1].audio_blocks > 200 and status[-1].audio_dropped == 0
+
+
+def test_malformed_config_uses_defaults_and_reports_it(tmp_path):
+    F = _faults()
+    dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=3)
+    flash, _ = emulate.stage(str(tmp_path))
+    (tmp_path / "config.json").write_text('{"mode": "run", "detector": {"ratio": }')
+    rec = _run_on_device(tmp_path, dev)
+    last = rec.of("status")[-1]
+    assert last.faults == F.CONFIG and last.fault_text == "config.json: not valid JSON"
+    assert len(rec.of("force")) > 80
+
+
+INJECT = """import app
+a = app.App()
+estimate = a.force.estimate
+calls = [0]
+def flaky(img):
+    calls[0] += 1
+    if calls[0] % 40 == 0:
+        raise ValueError("injected")
+    return estimate(img)
+a.force.estimate = flaky
+a.run()
+"""
+
+
+def test_exception_in_the_loop_is_counted_and_the_loop_goes_on(tmp_path):
+    F = _faults()
+    dev = runtime.Device("4.6", stimulus=stimulus.parse("virtual:walk"), seconds=5)
+    rec = _run_on_device(tmp_path, dev, main=INJECT)
+    status = rec.of("status")
+    last = status[-1]
+    passes = last.frames
+    assert last.loop_errors == passes // 40
+    assert any(m.faults & F.LOOP and m.fault_text == "loop: ValueError injected" for m in status)
+    assert len(rec.of("force")) == passes - passes // 40
+    assert len(rec.of("terrain")) >= 3
+
+
+def test_hello_and_status_on_request():
+    P = _protocol()
+    req = [(2_000_000, P.encode(P.REQUEST, 0, 0, bytes([P.REQ_HELLO]))),
+           (2_500_000, P.encode(P.REQUEST, 1, 0, bytes([P.REQ_STATUS])))]
+    result, rec, _ = emulate.run("4.4", seconds=3, rx=req)
+    hellos = rec.of("hello")
+    assert len(hellos) == 2 and hellos[1].t_device_us >= 2_000_000
+    assert hellos[0].profile == "4.4.2 tf" and set(hellos[0].models) == {"force", "terrain"}
+    assert len(rec.of("status")) == 3 + 1
