@@ -17,7 +17,7 @@ Host code never sees any of this in ``sys.modules``: numpy and tflite-micro keep
 (``\\n`` sent as ``\\r\\n``), to the serial stream.
 
 Cost accounting (:class:`CostTracer`): a ``sys.settrace`` line tracer, restricted to code whose
-file lies in the flash folder, charges ``CostModel.line_us`` per executed line; it is also the
+file lies in the flash folder (or is the script being run), charges ``CostModel.line_us`` per executed line; it is also the
 point "between statements" where the device delivers scheduled callbacks.
 """
 
@@ -29,6 +29,7 @@ import os
 import sys
 import traceback
 import types
+import weakref
 
 from host_emulator import runtime
 from host_emulator.openmv import uos
@@ -102,15 +103,21 @@ class Board:
     """One board's module world: flash filesystem, board ``sys``, loaded modules."""
 
     def __init__(self, flash, device=None):
-        self.device = device
+        self._device = None if device is None else weakref.ref(device)
         self.fs = uos.FlashFS(flash)
         self.root = self.fs.root
         self.modules = {}
+        self._scripts = set()   # scripts run from outside the flash folder count as board code
         dev = device or runtime.device()
         self.sys = _make_sys(self, dev.profile)
         self.builtins = dict(vars(builtins))
         self.builtins.update(__import__=self._import, open=self.fs.open, print=self._print,
                              const=lambda value: value)
+
+    @property
+    def device(self):
+        """The device this board runs on (None: whichever is current when it runs)."""
+        return None if self._device is None else self._device()
 
     # output -----------------------------------------------------------------
     def _dev(self):
@@ -227,18 +234,29 @@ class Board:
         exec(code, namespace)
 
     def board_path(self, host_path):
-        rel = os.path.relpath(os.path.realpath(host_path), self.root)
-        return rel.replace(os.sep, "/")
+        host_path = os.path.realpath(host_path)
+        if host_path in self._scripts and not self.owns_file(host_path):
+            return os.path.basename(host_path)
+        return os.path.relpath(host_path, self.root).replace(os.sep, "/")
 
     # scripts and errors -----------------------------------------------------
-    def run_script(self, path):
-        """Run ``path`` as the board's ``__main__``; returns its namespace."""
-        namespace = {"__name__": "__main__", "__file__": self.board_path(path),
-                     "__builtins__": self.builtins}
+    def run(self, path, account=True):
+        """Run ``path`` as the board's ``__main__`` on this board's device, with cost
+        accounting unless ``account`` is False; returns its namespace. The script's
+        exceptions propagate (``format_exception`` renders them the board's way)."""
+        dev = self._dev()
+        dev.fs = self.fs
+        dev.console = self.sys.stdout
+        self._scripts.add(os.path.realpath(path))
         main = types.ModuleType("__main__")
-        main.__dict__.update(namespace)
+        main.__file__ = self.board_path(path)
+        main.__dict__["__builtins__"] = self.builtins
         self.modules["__main__"] = main
-        self.exec_into(path, main.__dict__)
+        if not account:
+            self.exec_into(path, main.__dict__)
+            return main.__dict__
+        with accounting(dev, self):
+            self.exec_into(path, main.__dict__)
         return main.__dict__
 
     def format_exception(self, exc):
@@ -248,6 +266,9 @@ class Board:
             if self.owns(frame.filename):
                 lines.append('  File "%s", line %d, in %s\n'
                              % (self.board_path(frame.filename), frame.lineno, frame.name))
+        if isinstance(exc, SyntaxError) and exc.filename and self.owns(exc.filename):
+            lines.append('  File "%s", line %s\n' % (self.board_path(exc.filename), exc.lineno))
+            exc = SyntaxError(exc.msg)
         kind = next(k for k in type(exc).__mro__ if k.__module__ == "builtins").__name__
         if kind == "ModuleNotFoundError":
             kind = "ImportError"
@@ -256,23 +277,27 @@ class Board:
         return "".join(lines)
 
     def owns(self, filename):
+        """Whether ``filename`` is board code: under the flash folder, or a script run here."""
         filename = os.path.realpath(filename)
-        return filename == self.root or filename.startswith(self.root + os.sep)
+        return self.owns_file(filename) or filename in self._scripts
+
+    def owns_file(self, filename):
+        return filename.startswith(self.root + os.sep)
 
 
 class CostTracer:
-    """Line tracer charging ``line_us`` per line of code under the flash folder."""
+    """Line tracer charging ``line_us`` per line of board code (``Board.owns``)."""
 
-    def __init__(self, device, root):
+    def __init__(self, device, board):
         self.device = device
-        self.prefix = os.path.realpath(root) + os.sep
+        self._owns = board.owns
         self._hits = {}
         self._line_us = device.cost.line_us
 
     def _wants(self, code):
         hit = self._hits.get(code)
         if hit is None:
-            hit = self._hits[code] = code.co_filename.startswith(self.prefix)
+            hit = self._hits[code] = self._owns(code.co_filename)
         return hit
 
     def __call__(self, frame, event, arg):
@@ -289,6 +314,7 @@ class CostTracer:
             frame = frame.f_back
 
     def _line(self, frame, event, arg):
+        # the hot path: Device.charge(line_us) inlined
         if event == "line":
             dev = self.device
             dev._t += self._line_us
@@ -298,9 +324,9 @@ class CostTracer:
 
 
 @contextlib.contextmanager
-def accounting(device, root):
-    """Charge device time for board lines executed inside this block."""
-    tracer = CostTracer(device, root)
+def accounting(device, board):
+    """Charge device time for lines of ``board``'s code executed inside this block."""
+    tracer = CostTracer(device, board)
     previous = sys.gettrace()
     device.tracer = tracer
     sys.settrace(tracer)
@@ -311,15 +337,17 @@ def accounting(device, root):
         device.tracer = None
 
 
-_boards = {}
+_shared_boards = {}                         # flash root -> Board on the current device
+_device_boards = weakref.WeakKeyDictionary()  # device -> {flash root: Board}
 
 
 def board(flash, device=None):
-    """The cached :class:`Board` for a flash folder (and device)."""
-    key = (os.path.realpath(flash), id(device) if device is not None else None)
-    found = _boards.get(key)
-    if found is None or found.device is not device:
-        found = _boards[key] = Board(flash, device)
+    """The cached :class:`Board` for a flash folder (and device; dropped with the device)."""
+    root = os.path.realpath(flash)
+    boards = _shared_boards if device is None else _device_boards.setdefault(device, {})
+    found = boards.get(root)
+    if found is None:
+        found = boards[root] = Board(flash, device)
     return found
 
 
@@ -338,18 +366,9 @@ def load(name, flash, device=None):
 
 
 def run_script(path, flash=None, device=None, account=True):
-    """Run a board script as ``__main__`` in a fresh Board with cost accounting.
-
-    Returns the Board (its ``format_exception`` renders errors the board's way). Exceptions
-    from the script propagate."""
+    """Run a board script as ``__main__`` in a fresh Board (flash: the script's folder by
+    default) on ``device`` (default: the current one); returns the Board."""
     flash = flash or os.path.dirname(os.path.abspath(path))
-    dev = device or runtime.device()
-    b = Board(flash, dev)
-    dev.fs = b.fs
-    dev.console = b.sys.stdout
-    if account:
-        with accounting(dev, b.root):
-            b.run_script(path)
-    else:
-        b.run_script(path)
-    return b
+    board_ = Board(flash, device or runtime.device())
+    board_.run(path, account=account)
+    return board_

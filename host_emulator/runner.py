@@ -4,7 +4,8 @@ Each run boots a new :class:`runtime.Device` (fresh clock, heap, shim state) and
 module world (``boardlib.Board``), runs the script as ``__main__`` under cost accounting and
 returns a :class:`RunResult`. ``seconds`` counts device time: when the virtual clock passes it
 the script is stopped and the run ends with exit status 0. A script that raises ends with
-status 1 and its MicroPython-style traceback; ``sys.exit(n)`` ends with status n.
+status 1 and its MicroPython-style traceback; ``sys.exit(n)`` ends with status n; Ctrl-C
+with 130.
 """
 
 import csv
@@ -154,19 +155,17 @@ def run(script, firmware="4.4", seconds=None, flash=None, stimulus="constant", t
         sys.stderr.flush()
     _feed_rx(dev, rx)
     board = boardlib.Board(flash, dev)
-    dev.fs = board.fs
-    dev.console = board.sys.stdout
     exit_code, error = 0, None
     wall0 = time.perf_counter()
-    dev._wall0 = wall0
     try:
-        with boardlib.accounting(dev, board.root):
-            board.run_script(script)
+        board.run(script)
     except runtime.TimeLimit:
         pass
     except SystemExit as exc:
         exit_code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    except BaseException as exc:    # the script's own error, KeyboardInterrupt included
+    except KeyboardInterrupt as exc:
+        exit_code, error = 130, board.format_exception(exc)
+    except Exception as exc:        # the script's own error
         exit_code, error = 1, board.format_exception(exc)
     finally:
         wall = time.perf_counter() - wall0

@@ -7,7 +7,8 @@ Contract used by the module shims (keep it stable):
 
 - ``dev.now_us()`` -> int, device microseconds since boot (not wrapped; ``time`` wraps it).
 - ``dev.charge(us)`` -> spend device time on work (called through ``dev.cost``).
-- ``dev.cost`` -> :class:`CostModel`, e.g. ``dev.charge(dev.cost.ulab(n_elements))``.
+- ``dev.cost`` -> :class:`CostModel`, e.g. ``dev.charge(dev.cost.ulab(n_elements))``; an image
+  drawn into a model's input tensor is ``dev.cost.model_input(pixels)``, not ``image()``.
 - ``dev.wait_until(t_us)`` -> block (sleep, snapshot), delivering due scheduled callbacks.
 - ``dev.wait_for(cond, deadline_us)`` -> block until ``cond()`` is true or the deadline passes;
   returns ``cond()`` (used by blocking reads).
@@ -270,9 +271,10 @@ class Device:
         self._order = 0
         self._dispatching = False
         self._next = 0.0        # earliest device time at which _event() has work
-        self._wall0 = time.perf_counter()
+        self._wall0 = None      # wall clock at device time 0, set by the first pacing
         self._pace_at = 0.0
         self._last_frame = None
+        # busy_us: work charged by shims (lines excluded); idle_us: time spent waiting
         self.stats = {"busy_us": 0.0, "idle_us": 0.0, "frames_captured": 0,
                       "frames_dropped": 0, "callbacks_delivered": 0, "callbacks_dropped": 0,
                       "callback_device_us": 0.0, "callback_host_s": 0.0,
@@ -286,12 +288,6 @@ class Device:
         """Spend ``us`` of device time on work, then run callbacks that fell due."""
         self._t += us
         self.stats["busy_us"] += us
-        if self._t >= self._next:
-            self._event()
-
-    def line(self):
-        """One interpreted line of board code (the tracer's fast path inlines this)."""
-        self._t += self.cost.line_us
         if self._t >= self._next:
             self._event()
 
@@ -386,6 +382,8 @@ class Device:
 
     def _pace(self):
         """Sleep until the wall clock has caught up with the virtual clock."""
+        if self._wall0 is None:
+            self._wall0 = time.perf_counter() - self._t / 1e6
         ahead = self._t / 1e6 - (time.perf_counter() - self._wall0)
         if ahead > 0:
             time.sleep(ahead)

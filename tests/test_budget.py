@@ -46,35 +46,31 @@ def stubs(tmp_path_factory):
     return budget.compile_stubs(tmp_path_factory.mktemp("stubs"))
 
 
-@pytest.fixture(scope="module")
-def probe(tmp_path_factory):
-    return budget.probe_flash(tmp_path_factory.mktemp("probe"))
-
-
-def _peak(tmp_path, keep, probe, stubs):
+def _peak(tmp_path, keep, stubs):
     _, flash = fixture_flash(tmp_path, keep=keep)
     b = budget.Budget()
-    run = budget.check_heap(b, flash, probe, "4.4", 60, {}, stubs)
+    run = budget.check_heap(b, flash, tmp_path, "4.4", 60, {}, stubs)
     assert run.clean and run.report["frames"] == 60
     (_, item, value, limit, state, note), = b.rows
     assert limit == "183.0 kB" and "stand-ins" in note
     return float(value.split()[0]) * 1024, state
 
 
-def test_heap_peak_counts_what_board_code_keeps(tmp_path, stubs, probe):
-    small, state = _peak(tmp_path / "a", 1_000, probe, stubs)
-    big, _ = _peak(tmp_path / "b", 50_000, probe, stubs)
+def test_heap_peak_counts_what_board_code_keeps(tmp_path, stubs):
+    small, state = _peak(tmp_path / "a", 1_000, stubs)
+    big, _ = _peak(tmp_path / "b", 50_000, stubs)
     assert state == "ok"
-    # the kept buffer is all in the difference (plus fragmentation of the 64-bit port's heap)
-    assert 49_000 <= big - small <= 3 * 50_000
+    # the 1 KiB steps of the bisection bound the difference; the PCM buffer (1 KiB) is in both
+    assert 49_000 - 1024 <= big - small <= 49_000 + 2048
+    assert 1_000 + 1024 <= small <= 16 * 1024
 
 
-def test_oversized_buffer_fails_naming_the_allocation(tmp_path, stubs, probe):
+def test_oversized_buffer_fails_naming_the_allocation(tmp_path, stubs):
     _, flash = fixture_flash(tmp_path, extra="\n")
     (flash / "main.py").write_text("import sensor\nBIG = bytearray(200_000)\n"
                                    + (flash / "main.py").read_text())
     b = budget.Budget()
-    budget.check_heap(b, flash, probe, "4.6", 20, {}, stubs)
+    budget.check_heap(b, flash, tmp_path, "4.6", 20, {}, stubs)
     assert b.failed
     assert "allocating 200000 bytes at main.py:2" in b.failed[0]
 

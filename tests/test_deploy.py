@@ -86,14 +86,31 @@ def test_deploy_copies_everything_and_hashes_match(openmv_device):
     assert any("OpenMV 4.4.2" in line for line in lines)
 
 
-def test_deploy_mpy_keeps_main_py_and_removes_source_twins(openmv_device):
+def small_firmware(tmp):
+    """A two-file board and one tiny model with its sidecar (fast to copy)."""
+    board = tmp / "board"
+    (board / "lib").mkdir(parents=True)
+    (board / "main.py").write_text("import app\n")
+    (board / "lib" / "app.py").write_text("def run():\n    return 42\n")
+    models = tmp / "models"
+    models.mkdir()
+    (models / "tiny.tflite").write_bytes(bytes(range(256)) * 4)
+    (models / "force.json").write_text('{"task": "force", "model": "tiny.tflite"}')
+    return board, models
+
+
+def test_deploy_mpy_keeps_main_py_and_removes_source_twins(openmv_device, tmp_path):
+    board, models = small_firmware(tmp_path)
     (openmv_device.root / "lib").mkdir()
     (openmv_device.root / "lib" / "app.py").write_text("stale = 1\n")
-    got = deploy.deploy(openmv_device.port, mpy=True, resume=True, out=lambda s: None)
-    assert "/main.py" in got and "/lib/app.mpy" in got
+    got = deploy.deploy(openmv_device.port, mpy=True, resume=True, board=board, models=models,
+                        out=lambda s: None)
+    assert sorted(got) == ["/lib/app.mpy", "/main.py", "/models/force.json",
+                           "/models/tiny.tflite"]
     assert not (openmv_device.root / "lib" / "app.py").exists()
     head = (openmv_device.root / "lib" / "app.mpy").read_bytes()[:4]
     assert head[:2] == b"M\x06"              # mpy v6 bytecode
+    assert got["/models/tiny.tflite"] == deploy.sha256(models / "tiny.tflite")
 
 
 def test_not_openmv_firmware_is_named(bare_device):
@@ -122,3 +139,39 @@ def test_sidecar_without_model_file_is_named(tmp_path):
     (tmp_path / "force.json").write_text('{"model": "nothere.tflite"}')
     with pytest.raises(deploy.DeployError, match="nothere.tflite not found"):
         deploy.model_source(tmp_path / "force.json")
+
+
+def test_hello_is_read_from_the_board_link_bytes():
+    from host_emulator import boardlib
+
+    link = boardlib.load("link", flash=REPO / "board")
+
+    class Port:
+        out = bytearray()
+
+        def write(self, b):
+            self.out += bytes(b)
+            return len(b)
+
+        def any(self):
+            return 0
+
+        def read(self, n=None):
+            return None
+
+    port = Port()
+    link.Link(port).hello(5, "1.0.0", "4.4.2 tf", {"force": bytes(range(32))}, ["a", "b"])
+    data = b"MicroPython noise\r\n" + bytes(port.out)
+    chunks = [data[i:i + 7] for i in range(0, len(data), 7)]
+    assert deploy.read_hello(chunks) == (
+        "hello: firmware 1.0.0, profile 4.4.2 tf, models: force 000102030405..; "
+        "terrain labels a/b")
+    assert deploy.read_hello([b"no frames here"]) is None
+
+
+def test_busy_port_is_named(openmv_device):
+    import serial
+
+    with serial.Serial(openmv_device.port, exclusive=True):
+        with pytest.raises(deploy.DeployError, match="is busy"):
+            deploy.deploy(openmv_device.port, resume=True, out=lambda s: None)

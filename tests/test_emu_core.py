@@ -1,7 +1,6 @@
 """Emulator core: time, micropython, gc, pyb, omv, audio (openmv_api.md sections 3 and 5)."""
 
 import math
-import sys
 import textwrap
 import wave
 
@@ -297,6 +296,22 @@ AUDIO_ERRORS = """
     attempt("samples1024", lambda: audio.init(samples=1024))
     attempt("callback", lambda: audio.start_streaming(5))
 """
+
+
+def test_audio_start_before_init_fails_and_frequency_is_ignored(tmp_path):
+    result, text = run_board(tmp_path, """
+        import audio, time
+        try:
+            audio.start_streaming(print)
+        except OSError as e:
+            print(e)
+        n = []
+        audio.init(frequency=48000)
+        audio.start_streaming(lambda buf: n.append(len(buf)))
+        time.sleep_ms(320)
+        print(len(n), n[0])
+    """)
+    assert lines(text) == ["DFSDM DMA transfer failed!", "10 1024"]   # still 16 kHz
 
 
 def test_audio_init_errors_4_4(tmp_path):

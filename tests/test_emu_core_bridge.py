@@ -236,3 +236,19 @@ def test_on_frame_counts_drops_and_records_truth_per_camera_frame():
     assert [row["fx"] for row in dev.truth] == [0, 1, 2, 3, 4]
     assert [row["t_us"] for row in dev.truth] == [int(round((k + 1) * frame_us)) for k in range(5)]
     assert dev.truth[2]["impact"] == 1
+
+
+def test_a_script_outside_the_flash_is_board_code_too(tmp_path):
+    flash = tmp_path / "flash"
+    (flash / "lib").mkdir(parents=True)
+    (flash / "lib" / "near.py").write_text("VALUE = 5\n")
+    result, out = run_board(tmp_path, """
+        import time, near
+        t0 = time.ticks_us()
+        for i in range(10):
+            pass
+        print(near.VALUE, time.ticks_diff(time.ticks_us(), t0) > 0)
+        raise OSError("late")
+    """, flash=str(flash))
+    assert out == ["5 True"]
+    assert result.error.endswith('  File "main.py", line 7, in <module>\nOSError: late\n')

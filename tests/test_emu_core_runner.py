@@ -54,6 +54,12 @@ def test_a_raising_script_exits_1_with_a_micropython_traceback(tmp_path):
             '  File "lib/thing.py", line 2, in boom\nValueError: bad frame 3\n') in proc.stderr
 
 
+def test_a_syntax_error_names_the_board_file_and_line(tmp_path):
+    proc = cli(script(tmp_path, "x = 1\nif x\n    pass\n"))
+    assert proc.returncode == 1
+    assert 'Traceback (most recent call last):\n  File "main.py", line 2\nSyntaxError: ' in proc.stderr
+
+
 def test_sys_exit_status_and_a_clean_end(tmp_path):
     assert cli(script(tmp_path, "import sys\nsys.exit(4)\n")).returncode == 4
     assert cli(script(tmp_path, "x = 1\n")).returncode == 0

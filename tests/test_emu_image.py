@@ -282,6 +282,52 @@ def test_area_averages_blocks_when_shrinking_and_is_nearest_when_growing(dev):
     assert np.array_equal(grown, np.repeat(np.repeat(src, 2, 0), 2, 1))
 
 
+def ref_area_slow(src, scale, n_x, n_y):
+    """draw.c's fractional AREA for GRAYSCALE, pixel by pixel."""
+    h, w = src.shape
+    frac = math.floor(np.float32(65536.0) / np.float32(scale))
+    size = (frac + 0xFFFF) >> 16
+
+    def edge(accum, limit):
+        first, last = accum >> 16, (accum >> 16) + size - 1
+        w0, w1 = 256 - ((accum >> 8) & 0xFF), ((accum + frac) >> 8) & 0xFF
+        w1 = w1 or 256
+        if last > limit:
+            last = limit
+            w1 = 0 if last == first else 256
+        return first, last, w0, w1
+
+    p = src.astype(int)
+    out = np.zeros((n_y, n_x), np.uint8)
+    for j in range(n_y):
+        t, b, wt, wb = edge(j * frac, h - 1)
+        for i in range(n_x):
+            l, r, wl, wr = edge(i * frac, w - 1)
+            area = wt * wl + wt * wr + wb * wl + wb * wr
+            acc = p[t, l] * wt * wl + p[t, r] * wt * wr + p[b, l] * wb * wl + p[b, r] * wb * wr
+            area, acc = (area + 255) >> 8, (acc + 128) >> 8
+            if r - l - 1 > 0:
+                area += (r - l - 1) * (wt + wb)
+                acc += sum(p[t, k] * wt + p[b, k] * wb for k in range(l + 1, r))
+            if b - t - 1 > 0:
+                area += (b - t - 1) * (wl + wr)
+                acc += sum(p[k, l] * wl + p[k, r] * wr for k in range(t + 1, b))
+            area, acc = (area + 255) >> 8, (acc + 128) >> 8
+            if r - l - 1 > 0 and b - t - 1 > 0:
+                area += (r - l - 1) * (b - t - 1)
+                acc += int(p[t + 1:b, l + 1:r].sum())
+            out[j, i] = (acc + (area >> 1)) // area
+    return out
+
+
+def test_area_fractional_shrink_weights_edges_like_draw_c(dev):
+    img = gray(50, 40, seed=9)
+    src = image.pixels(img).copy()
+    out = image.pixels(img.copy(x_scale=0.3, y_scale=0.3, hint=image.AREA))
+    assert out.shape == (12, 15)
+    assert np.array_equal(out, ref_area_slow(src, 0.3, 15, 12))
+
+
 def test_bicubic_reproduces_a_ramp(dev):
     img = image.Image(32, 32, image.GRAYSCALE)
     image.pixels(img)[:] = (np.arange(32) * 8)[None, :]

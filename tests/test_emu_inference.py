@@ -283,6 +283,12 @@ def test_inference_costs_device_time(dev44):
     before = dev44.stats["busy_us"]
     model.regression(array.array("f", [0.0] * 13))
     assert dev44.stats["busy_us"] - before == pytest.approx(dev44.cost.tflm(model._tflm.macs))
+    force = tf.load(FORCE)
+    img = frame()
+    before = dev44.stats["busy_us"]
+    force.classify(img)
+    assert dev44.stats["busy_us"] - before == pytest.approx(
+        dev44.cost.tflm(force._tflm.macs) + dev44.cost.model_input(45 * 30))
 
 
 def test_profile_4_4_has_no_ml(dev44):
@@ -357,3 +363,19 @@ def test_ml_int8_ndarray_input_truncates_without_clamping(dev46, files):
     out = to_numpy(model.predict([from_numpy(values)])[0]).ravel()
     q = np.array([0, -6, 137 - 256, 129 - 256])
     assert np.array_equal(out[:4], (q + 3) * 0.5)
+
+
+def test_board_code_sees_ml_only_in_4_6(tmp_path):
+    from host_emulator import boardlib
+    previous = runtime.device()
+    try:
+        for profile, ok in (("4.4", False), ("4.6", True)):
+            dev = device(profile)
+            board = boardlib.board(str(tmp_path), dev)
+            if ok:
+                assert board.module("ml").Model is ml.Model
+            else:
+                with pytest.raises(ImportError, match="^no module named 'ml'$"):
+                    board.module("ml")
+    finally:
+        runtime.set_device(previous)

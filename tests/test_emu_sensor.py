@@ -246,3 +246,16 @@ def test_rgb565_vga_overflows_the_frame_buffer(dev):
     sensor.set_framesize(sensor.VGA)
     with pytest.raises(RuntimeError, match="Frame buffer overflow, try reducing the frame size."):
         sensor.snapshot()
+
+
+def test_board_import_of_a_detached_camera_fails(tmp_path):
+    from host_emulator import boardlib
+    dev = runtime.Device("4.4")
+    dev.camera_fault = "absent"
+    previous = runtime.device()
+    runtime.set_device(dev)
+    try:
+        with pytest.raises(RuntimeError, match="Failed to detect the image sensor"):
+            boardlib.board(str(tmp_path), dev).module("sensor")
+    finally:
+        runtime.set_device(previous)

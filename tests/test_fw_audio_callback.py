@@ -78,3 +78,45 @@ def test_callback_keeps_no_memory():
     diff = after.filter_traces(only).compare_to(before.filter_traces(only), "lineno")
     assert sum(d.size_diff for d in diff) == 0, diff[:3]
     assert ring.written == 201
+
+
+MICROPYTHON = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                           ".venv", "bin", "micropython")
+UNIX_SCRIPT = """
+import micropython, time
+import audio_ring
+ring = audio_ring.AudioRing(4)
+pcm = bytearray(1024)
+for i in range(1024):
+    pcm[i] = i & 255
+woken = []
+ring.wake = woken.append
+ring.wake_at = 7
+ring.callback(pcm)
+micropython.heap_lock()
+for i in range(9):
+    ring.callback(pcm)
+micropython.heap_unlock()
+time.sleep_ms(1)
+print(ring.written, ring.raw[2048 + 5], ring.wake_at, woken)
+"""
+
+
+@pytest.mark.skipif(not os.path.exists(MICROPYTHON), reason="no MicroPython unix port in .venv")
+def test_callback_allocates_nothing_on_real_micropython(tmp_path):
+    """The unchanged board file on the MicroPython unix port: under heap_lock any allocation
+    raises MemoryError. ulab is not in that port: a stand-in gives the one name the ring's
+    constructor uses (the callback never touches ulab)."""
+    import shutil
+    import subprocess
+    lib = tmp_path / "lib"
+    (lib / "ulab").mkdir(parents=True)
+    shutil.copy(os.path.join(BOARD, "lib", "audio_ring.py"), lib)
+    (lib / "ulab" / "__init__.py").write_text("")
+    (lib / "ulab" / "numpy.py").write_text("int16 = 104\ndef frombuffer(buf, dtype=None):\n"
+                                           "    return buf\n")
+    (tmp_path / "main.py").write_text(UNIX_SCRIPT)
+    out = subprocess.run([MICROPYTHON, "main.py"], cwd=tmp_path, capture_output=True, text=True,
+                         env={"MICROPYPATH": str(lib)}, timeout=60)
+    assert out.returncode == 0, out.stderr + out.stdout
+    assert out.stdout.split() == ["10", "5", "0", "[0]"]

@@ -28,9 +28,12 @@ def _protocol():
     return boardlib.load("protocol", flash=BOARD, device=runtime.Device("4.4"))
 
 
-def _run_on_device(tmp_path, dev, config=None, main=None, **stage_kw):
-    """Run main.py of a staged flash on a device the test prepared (e.g. a camera fault)."""
-    flash, _ = emulate.stage(str(tmp_path), config, **stage_kw)
+def _run_on_device(tmp_path, dev, config=None, main=None, staged=False):
+    """Run main.py of a staged flash (staged here unless ``staged``) on a device the test
+    prepared (e.g. with a camera fault)."""
+    flash = str(tmp_path)
+    if not staged:
+        emulate.stage(flash, config)
     if main is not None:
         (tmp_path / "main.py").write_text(main)
     rec = emulate.Recorder()
@@ -72,7 +75,7 @@ def test_missing_force_model_keeps_terrain_running(tmp_path):
     dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=6)
     flash, _ = emulate.stage(str(tmp_path))
     os.remove(os.path.join(flash, "models", "force.json"))
-    rec = _run_on_device(tmp_path, dev)
+    rec = _run_on_device(tmp_path, dev, staged=True)
     assert rec.of("force") == []
     assert len(rec.of("terrain")) >= 4
     last = rec.of("status")[-1]
@@ -86,7 +89,7 @@ def test_corrupt_force_model_is_a_fault(tmp_path):
     with open(os.path.join(flash, "models", "Model_30x45_0.tflite"), "r+b") as f:
         f.seek(5000)
         f.write(b"\x00\x01\x02")
-    rec = _run_on_device(tmp_path, dev)
+    rec = _run_on_device(tmp_path, dev, staged=True)
     last = rec.of("status")[-1]
     assert last.faults == F.FORCE_MODEL
     assert "differs from sidecar" in last.fault_text
@@ -113,7 +116,10 @@ def test_camera_timeouts_are_reported_and_audio_goes_on(tmp_path):
     status = rec.of("status")
     assert status and all(m.faults & F.CAMERA for m in status)
     assert "Frame capture has timed out" in status[-1].fault_text
-    assert status[-1].audio_blocks > 200 and status[-1].audio_dropped == 0
+    assert rec.of("force") == []
+    # after the first 3-second timeout the camera is left alone and terrain works on
+    late = [m for m in rec.of("terrain") if m.t_device_us > 4_500_000]
+    assert len(late) >= 3
 
 
 def test_malformed_config_uses_defaults_and_reports_it(tmp_path):
@@ -121,7 +127,7 @@ def test_malformed_config_uses_defaults_and_reports_it(tmp_path):
     dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=3)
     flash, _ = emulate.stage(str(tmp_path))
     (tmp_path / "config.json").write_text('{"mode": "run", "detector": {"ratio": }')
-    rec = _run_on_device(tmp_path, dev)
+    rec = _run_on_device(tmp_path, dev, staged=True)
     last = rec.of("status")[-1]
     assert last.faults == F.CONFIG and last.fault_text == "config.json: not valid JSON"
     assert len(rec.of("force")) > 80
@@ -147,10 +153,11 @@ def test_exception_in_the_loop_is_counted_and_the_loop_goes_on(tmp_path):
     rec = _run_on_device(tmp_path, dev, main=INJECT)
     status = rec.of("status")
     last = status[-1]
-    passes = last.frames
-    assert last.loop_errors == passes // 40
+    errors = last.frames // 40
+    assert errors >= 4 and last.loop_errors == errors
     assert any(m.faults & F.LOOP and m.fault_text == "loop: ValueError injected" for m in status)
-    assert len(rec.of("force")) == passes - passes // 40
+    sent = [m for m in rec.of("force") if m.t_device_us < last.t_device_us]
+    assert len(sent) == last.frames - errors
     assert len(rec.of("terrain")) >= 3
 
 
@@ -162,4 +169,5 @@ def test_hello_and_status_on_request():
     hellos = rec.of("hello")
     assert len(hellos) == 2 and hellos[1].t_device_us >= 2_000_000
     assert hellos[0].profile == "4.4.2 tf" and set(hellos[0].models) == {"force", "terrain"}
-    assert len(rec.of("status")) == 3 + 1
+    status = [m.t_device_us for m in rec.of("status")]
+    assert len(status) == 3 and sum(2_500_000 <= t < 2_600_000 for t in status) == 1

@@ -220,14 +220,18 @@ def test_every_intact_message_after_corruption_is_recovered(seed, edits):
     # apply edits back to front so earlier positions stay valid; map them to frames
     places = sorted(((int(frac * (len(stream) - 1)), kind, blob) for kind, frac, blob in edits),
                     reverse=True)
+    limit = len(stream)
     for pos, kind, blob in places:
+        end = pos + (len(blob) if kind == "delete" else 1)
+        if end > limit:                 # overlaps an edit already made: skip it
+            continue
+        limit = pos
         if kind == "flip":
             data[pos] ^= blob[0] | 1
         elif kind == "insert":
             data[pos:pos] = blob
         else:
             del data[pos:pos + len(blob)]
-        end = pos + (len(blob) if kind == "delete" else 1)
         touched |= {k for k, (a, b) in enumerate(bounds) if a < end and pos < b}
         if kind == "insert":
             touched |= {k for k, (a, b) in enumerate(bounds) if a < pos < b}

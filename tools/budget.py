@@ -202,16 +202,13 @@ def run_board(flash, profile, heap, frames, facts, impact_blocks=20, leak_every=
     return Run(heap, proc.returncode, report, proc.stderr, messages)
 
 
-def probe_flash(tmp):
-    """A flash image whose main.py only imports every stand-in: the stand-ins' own heap."""
+def probe_flash(tmp, modules):
+    """A flash image whose main.py only imports the stand-ins ``modules``: their own heap."""
     probe = Path(tmp) / "probe"
-    probe.mkdir()
+    probe.mkdir(exist_ok=True)
+    imports = "".join("import %s\n" % m for m in sorted(set(modules) | {"sensor"}))
     (probe / "main.py").write_text(
-        "import sensor, image, audio, pyb, omv, time, _model\n"
-        "from ulab import numpy, utils\n"
-        "try:\n    import tf\nexcept ImportError:\n    pass\n"
-        "try:\n    import ml\nexcept ImportError:\n    pass\n"
-        "sensor.reset()\nsensor.set_pixformat(sensor.GRAYSCALE)\n"
+        imports + "import sensor\nsensor.reset()\nsensor.set_pixformat(sensor.GRAYSCALE)\n"
         "sensor.set_framesize(sensor.HQVGA)\nwhile True:\n    sensor.snapshot()\n")
     return probe
 
@@ -231,8 +228,10 @@ def min_heap(flash, profile, frames, facts, high, stubs):
     return hi * KIB, top
 
 
-def check_heap(budget, flash, probe, profile, frames, facts, stubs):
+def check_heap(budget, flash, tmp, profile, frames, facts, stubs):
     """Row of the peak GC heap of one profile; the failing allocation when it does not fit."""
+    first = run_board(flash, profile, 4 * HEAP_LIMIT, 2, facts, stubs=stubs)
+    probe = probe_flash(tmp, first.report.get("stubs", []))
     stub_need, _ = min_heap(probe, profile, 2, facts, HEAP_LIMIT, stubs)
     fit = run_board(flash, profile, HEAP_LIMIT + stub_need, frames, facts, stubs=stubs)
     high = HEAP_LIMIT + stub_need if fit.clean else 2 * HEAP_LIMIT + stub_need
@@ -314,11 +313,10 @@ def measure(board=None, models=None, frames=430, leak_frames=0, profiles=PROFILE
         note = acceptable_terrain(flash)
         if note:
             budget.notes.append(note)
-        probe = probe_flash(tmp)
         stubs = compile_stubs(Path(tmp) / "stubs")
         for profile in profiles:
             out("heap run, profile %s ..." % profile, file=sys.stderr)
-            check_heap(budget, flash, probe, profile, frames, facts, stubs)
+            check_heap(budget, flash, tmp, profile, frames, facts, stubs)
         if leak_frames:
             for profile in profiles:
                 out("leak run, profile %s, %d frames ..." % (profile, leak_frames),

@@ -130,8 +130,8 @@ class Device:
                               "such as OpenMV IDE using it?)" % (self.port, self.timeout))
         text = out.stdout + out.stderr
         if out.returncode:
-            if re.search(r"could not (open|exclusively lock)|Device or resource busy|"
-                         r"Resource temporarily unavailable", text):
+            if re.search(r"in use by another program|could not exclusively lock|"
+                         r"Device or resource busy|Resource temporarily unavailable", text):
                 raise DeployError("%s is busy: close OpenMV IDE, serial monitors or other "
                                   "mpremote sessions and retry" % self.port)
             if re.search(r"failed to access|No such file|could not enter raw repl", text,
@@ -252,18 +252,28 @@ def _remove_twins(files, ext):
 def hello(port, wait_s=5.0):
     """Soft-reset the board so main.py boots, and describe its first hello message."""
     import serial
-    from tools.pawlink.decoder import Decoder
 
     with serial.Serial(port, 115200, timeout=0.2) as ser:
         ser.write(b"\x03\x03\x04")  # interrupt, then soft reset: main.py starts
-        dec = Decoder()
         end = time.monotonic() + wait_s
-        while time.monotonic() < end:
-            for msg in dec.feed(ser.read(4096)):
-                if msg.kind == "hello":
-                    return "hello: %s" % ", ".join("%s=%s" % kv for kv in msg.fields.items())
-    return "no hello message within %.0f s after the soft reset (see the board's LED and " \
-           "python -m tools.pawlink)" % wait_s
+        text = read_hello(iter(lambda: ser.read(4096) if time.monotonic() < end else b"", b""))
+    return text or "no hello message within %.0f s after the soft reset (is main.py " \
+        "running? watch the board's LED, or python -m tools.pawlink)" % wait_s
+
+
+def read_hello(chunks):
+    """The first hello message in the byte ``chunks`` as one line, or None."""
+    from tools.pawlink.decoder import Decoder
+
+    dec = Decoder()
+    for data in chunks:
+        for msg in dec.feed(data):
+            if msg.kind == "hello":
+                f = msg.fields
+                models = ", ".join("%s %s.." % (k, v[:12]) for k, v in sorted(f["models"].items()))
+                return "hello: firmware %s, profile %s, models: %s; terrain labels %s" % (
+                    f["fw_version"], f["profile"], models or "none", "/".join(f["labels"]))
+    return None
 
 
 def main(argv=None):

@@ -28,6 +28,7 @@ from link import Link
 FW_VERSION = "1.0.0"
 HEAP_LOW = 16 * 1024
 FRAME_SLACK = 1.5           # an interval over 1.5 frame periods means frames were missed
+CAMERA_RETRY_MS = 30000     # after a failed capture, try the camera again this much later
 
 
 def open_port(cfg):
@@ -60,6 +61,7 @@ class App:
         self._period = 0
         self._last_frame = None
         self._waiting = False
+        self._camera_retry = None
         self._errors_seen = 0
         self._dropped_seen = 0
         self._blocks_seen = 0
@@ -154,18 +156,22 @@ class App:
             self.status(now)
 
     def _snapshot(self):
-        if self.sensor is None:
+        if self.sensor is None or (self._camera_retry is not None and time.ticks_diff(
+                self._camera_retry, time.ticks_ms()) > 0):
             time.sleep_ms(10)       # no camera: pace the loop for the audio work
             return None
         self._waiting = True
         try:
             img = self.sensor.snapshot()
         except RuntimeError as e:
+            # a failing capture blocks (3 s timeout): retry only now and then, audio goes on
             self.faults.set(F.CAMERA, "camera: " + _short(e))
-            time.sleep_ms(10)
+            self._camera_retry = time.ticks_add(time.ticks_ms(), CAMERA_RETRY_MS)
+            self._last_frame = None
             return None
         finally:
             self._waiting = False
+        self._camera_retry = None
         now = time.ticks_us()
         if self.faults.bits & F.CAMERA:
             self.faults.clear(F.CAMERA)

@@ -3,7 +3,7 @@
 The callback (``ring.callback``, given to ``audio.start_streaming``) receives the same
 1024-byte bytearray of 512 int16 samples every time (``../shared/research/openmv_api.md``
 section 3). It only copies them into the next slot, through slice objects made at start-up
-(so no slice is built per call), stamps the slot with ``time.ticks_us()`` and counts the
+(so no slice object is built per call), stamps the slot with ``time.ticks_us()`` and counts the
 block. Small ints are immediate objects in MicroPython, so the callback allocates nothing.
 Everything else (detector, MFCC) reads the ring from the main loop.
 
@@ -21,6 +21,14 @@ BLOCK = const(512)
 RATE = const(16000)
 
 
+class _Slicer:
+    """``_Slicer()[a:b]`` is the slice object a:b (``slice(a, b)`` cannot be called on
+    MicroPython builds before 1.22: "can't create 'slice' instances")."""
+
+    def __getitem__(self, key):
+        return key
+
+
 class AudioRing:
     """``blocks`` x 512 int16 samples (default 16: 512 ms, 16 kB)."""
 
@@ -32,7 +40,8 @@ class AudioRing:
         self.raw = bytearray(2 * self.size)
         self.samples = np.frombuffer(self.raw, dtype=np.int16)
         self._mv = memoryview(self.raw)
-        self._slots = [slice(2 * BLOCK * k, 2 * BLOCK * (k + 1)) for k in range(blocks)]
+        cut = _Slicer()
+        self._slots = [cut[2 * BLOCK * k:2 * BLOCK * (k + 1)] for k in range(blocks)]
         self._mask = blocks - 1
         self.stamps = array.array("i", [0] * blocks)   # ticks_us when each slot was filled
         self.written = 0                                # blocks received since start

@@ -5,9 +5,9 @@
     link.force(time.ticks_us(), fx, fy, fz)
 
 Times: every ``t_us`` argument (and ``impact_t_us``, ``first_sample_t_us``) is a
-``time.ticks_us()`` reading. Those wrap at 2**30; the link extends them, by ``ticks_diff``
-against the newest time it has sent, into the wire's monotonic 32-bit microsecond counter
-(wraps at 2**32, about 71.6 min). Earlier times (an impact onset) are fine as long as they lie
+``time.ticks_us()`` reading. Those wrap (at 2**30 on the board); the link adds their
+``ticks_diff`` against the newest time it has sent to its own counter, the wire's monotonic
+32-bit microsecond count (wraps at 2**32, about 71.6 min), kept as two small ints. Earlier times (an impact onset) are fine as long as they lie
 within 2**29 us (about 9 min) of the newest one; a status message every second keeps that.
 
 Buffers are made once: stream messages (force, terrain, status, hello) share one small
@@ -31,7 +31,7 @@ _H = protocol.HEADER_SIZE
 _SMALL_PAYLOAD = const(256)
 _RX_SIZE = const(64)
 _REQUEST_LEN = const(17)        # HEADER_SIZE + 1 + CRC_SIZE
-_PERIOD = const(0x40000000)     # ticks_us wraps at 2**30
+_MASK = const(0x3FFFFFFF)
 
 
 class Link:
@@ -42,6 +42,7 @@ class Link:
         self._bulk_retries = bulk_retries
         self._seq = 0
         self._ticks = time.ticks_us()
+        self._low = self._ticks & _MASK     # wire time = _wraps * 2**30 + _low
         self._wraps = 0
         self._lo = 0
         self._hi = 0
@@ -178,16 +179,12 @@ class Link:
     def _stamp(self, t):
         """Set _lo/_hi to the 32-bit wire time of ticks_us reading t; advance on newer t."""
         d = time.ticks_diff(t, self._ticks)
-        v = self._ticks + d
-        w = self._wraps
-        if v >= _PERIOD:
-            v -= _PERIOD
-            w += 1
-        elif v < 0:
-            v += _PERIOD
-            w -= 1
+        v = self._low + d
+        w = self._wraps + (v >> 30)
+        v &= _MASK
         if d > 0:
-            self._ticks = v
+            self._ticks = t
+            self._low = v
             self._wraps = w
         self._lo = v & 0xFFFF
         self._hi = ((w & 3) << 14) | (v >> 16)

@@ -6,7 +6,8 @@
   ignored (always 16 kHz). ``gain_db`` is ignored in 4.4; from v4.5.6 (profile 4.6) it is applied
   as a linear gain with 3 fractional bits, saturated to int16. ``samples=`` (4.6 only) must be a
   multiple of 16 and at most 512. The PCM buffer (2 bytes per sample) is on the GC heap.
-- ``start_streaming(cb)``: OSError "Invalid callback object!" unless callable. Every N samples
+- ``start_streaming(cb)``: OSError "Invalid callback object!" unless callable; before ``init``
+  OSError "DFSDM DMA transfer failed!". Every N samples
   the DFSDM half-transfer fires; the callback is scheduled through a static node (v4.4.2+):
   if the previous block's callback has not run yet the block is dropped (counted in
   ``dev.stats['callbacks_dropped']``). The scheduled task converts the block into the **same
@@ -88,8 +89,8 @@ def start_streaming(callback):
     st = _state(dev)
     if not callable(callback):
         raise OSError("Invalid callback object!")
-    if st.buffer is None:
-        raise OSError("Audio is not initialized!")
+    if st.buffer is None:   # the DMA start fails on an unconfigured DFSDM filter (inferred)
+        raise OSError("DFSDM DMA transfer failed!")
     st.callback = callback
     st.generation += 1
     st.pending = False

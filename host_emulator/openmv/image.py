@@ -15,9 +15,9 @@ Behaviour follows ``../shared/research/openmv_api.md`` section 2 and the OpenMV 
   BILINEAR and BICUBIC subtract 0x8000 (sample at ``i / scale - 0.5``) and clamp neighbours to
   the ROI; bilinear uses 8-bit
   weights for GRAYSCALE and 5-bit weights per channel for RGB565; bicubic is the 15-bit
-  fixed-point Catmull-Rom of draw.c. AREA only shrinks: integer ratios sum whole blocks as the
-  firmware's fast path does; fractional ratios use exact-coverage weights (the firmware's slow
-  path weights edge pixels with 7/8-bit fractions, so results may differ by one level).
+  fixed-point Catmull-Rom of draw.c. AREA only shrinks: integer ratios sum whole blocks (the
+  fast path), fractional ratios weight the edge pixels with 8-bit (GRAYSCALE) or 7-bit (RGB565)
+  fractions and round in stages exactly as the slow path does.
   SCALE_ASPECT_KEEP/EXPAND/IGNORE and CENTER follow ``imlib_draw_image_scale_and_center_helper``.
 - Pixel storage: RGB565 is native little-endian uint16 (R 15-11, G 10-5, B 4-0); 8-bit expansion
   copies the top bits down; RGB->Y is (38R + 75G + 15B) >> 7; Y->RGB565 is (Y>>3, Y>>2, Y>>3).
@@ -621,27 +621,67 @@ def _bicubic(src, fmt, ax, ay, roi):
     return _merge(out, fmt)
 
 
-def _area_weights(accum, frac, start, length):
-    """Coverage of each source pixel by each destination pixel along one axis."""
-    limit = start + length          # exclusive
-    lo = accum / 65536.0
-    hi = np.minimum((accum + frac) / 65536.0, limit)
-    if frac & 0xFFFF == 0:          # fast path: whole pixels [idx, idx + frac_size)
-        lo = np.floor(lo)
-        hi = np.minimum(lo + (frac >> 16), limit)
-    edges = np.arange(limit + 1, dtype=np.float64)
-    overlap = np.minimum(hi[:, None], edges[None, 1:]) - np.maximum(lo[:, None], edges[None, :-1])
-    return np.clip(overlap, 0, None)
+def _area_fast_axis(accum, frac, start, length):
+    """Fast AREA (integer ratio): rows [idx, end) with draw.c's ``end >= limit -> limit + 1``."""
+    limit = start + length - 1
+    lo = accum >> 16
+    hi = lo + ((frac + 0xFFFF) >> 16)
+    return lo, np.where(hi >= limit, limit + 1, hi)
+
+
+def _area_slow_axis(accum, frac, start, length, bits):
+    """Slow AREA: first/last (inclusive) source pixel and their ``bits``-bit edge weights."""
+    limit = start + length - 1
+    one = 1 << bits
+    first = accum >> 16
+    last = first + ((frac + 0xFFFF) >> 16) - 1
+    w_first = one - ((accum >> (16 - bits)) & (one - 1))
+    w_last = ((accum + frac) >> (16 - bits)) & (one - 1)
+    w_last = np.where(w_last == 0, one, w_last)
+    chopped = last > limit
+    last = np.where(chopped, limit, last)
+    w_last = np.where(chopped, np.where(last == first, 0, one), w_last)
+    return first, last, w_first, w_last
 
 
 def _area(src, fmt, ax, ay, roi):
-    wx = _area_weights(ax[1], ax[2], roi[0], roi[2])
-    wy = _area_weights(ay[1], ay[2], roi[1], roi[3])
-    area = wy.sum(axis=1)[:, None] * wx.sum(axis=1)[None, :]
+    """AREA shrink as draw.c computes it (sums via integral images, same integer rounding)."""
+    fast = not (ax[2] & 0xFFFF) and not (ay[2] & 0xFFFF)
+    bits = 7 if fmt == RGB565 else 8
+    one = 1 << bits
     out = []
     for c in _channels(src, fmt):
-        acc = wy @ c[:wy.shape[1], :wx.shape[1]].astype(np.float64) @ wx.T
-        out.append(np.floor(acc / area + 0.5).astype(np.int64))
+        box = np.zeros((c.shape[0] + 1, c.shape[1] + 1), np.int64)
+        box[1:, 1:] = c.cumsum(axis=0).cumsum(axis=1)
+
+        def block(y0, y1, x0, x1):                  # sum of c[y0:y1, x0:x1]
+            return box[y1, x1] - box[y0, x1] - box[y1, x0] + box[y0, x0]
+
+        if fast:
+            (y0, y1), (x0, x1) = _area_fast_axis(ay[1], ay[2], roi[1], roi[3]), \
+                _area_fast_axis(ax[1], ax[2], roi[0], roi[2])
+            y0, y1, x0, x1 = y0[:, None], y1[:, None], x0[None, :], x1[None, :]
+            area = (y1 - y0) * (x1 - x0)
+            out.append((block(y0, y1, x0, x1) + (area >> 1)) // area)
+            continue
+        ft, lt, wt, wb = (v[:, None] for v in _area_slow_axis(ay[1], ay[2], roi[1], roi[3], bits))
+        fl, ll, wl, wr = (v[None, :] for v in _area_slow_axis(ax[1], ax[2], roi[0], roi[2], bits))
+        xm, ym = ll - fl - 1, lt - ft - 1
+        area = wt * wl + wt * wr + wb * wl + wb * wr
+        acc = c[ft, fl] * wt * wl + c[ft, ll] * wt * wr + c[lt, fl] * wb * wl + c[lt, ll] * wb * wr
+        area, acc = (area + one - 1) >> bits, (acc + (one >> 1)) >> bits
+        xs, ys = xm > 0, ym > 0
+        inner_x0, inner_y0 = np.minimum(fl + 1, ll), np.minimum(ft + 1, lt)
+        area = area + np.where(xs, xm * (wt + wb), 0) + np.where(ys, ym * (wl + wr), 0)
+        acc = acc + np.where(xs, block(ft, ft + 1, inner_x0, ll) * wt
+                             + block(lt, lt + 1, inner_x0, ll) * wb, 0)
+        acc = acc + np.where(ys, block(inner_y0, lt, fl, fl + 1) * wl
+                             + block(inner_y0, lt, ll, ll + 1) * wr, 0)
+        area, acc = (area + one - 1) >> bits, (acc + (one >> 1)) >> bits
+        both = xs & ys
+        area = area + np.where(both, xm * ym, 0)
+        acc = acc + np.where(both, block(inner_y0, lt, inner_x0, ll), 0)
+        out.append((acc + (area >> 1)) // area)
     return _merge(out, fmt)
 
 
@@ -656,7 +696,8 @@ def model_input_pixels(img, roi, w, h, channels):
     fmt = GRAYSCALE if channels == 1 else RGB565
     hint = BILINEAR | CENTER | SCALE_ASPECT_EXPAND | _BLACK_BACKGROUND
     out = draw(source_pixels(img), img._fmt, roi, 1.0, 1.0, hint, w, h, fmt)
-    runtime.device().charge(runtime.device().cost.image(w * h))
+    dev = runtime.device()
+    dev.charge(dev.cost.model_input(w * h))
     if channels == 1:
         return out
     p = out.astype(np.int32)

@@ -11,7 +11,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from host_emulator import runner
+from host_emulator import runner, runtime
 
 REPO = Path(__file__).resolve().parents[2]
 FORCE_MODELS = (REPO / "models" / "force.tflite",
@@ -69,7 +69,7 @@ def main():
     with tempfile.TemporaryDirectory() as folder:
         _line("idle loop (sleep_ms(1))", _run(folder, IDLE, 20.0))
         busy = _run(folder, BUSY, 1.0)
-        lines = busy["device_s"] * 1e6 / runner.runtime.CostModel.line_us
+        lines = busy["device_s"] * 1e6 / runtime.CostModel.line_us
         _line("busy loop (interpreted lines)", busy,
               "  %.2f M lines/s" % (lines / busy["host_s"] / 1e6))
         model = next((p for p in FORCE_MODELS if p.exists()), None)

@@ -114,7 +114,9 @@ class DaqSensor:
             import nidaqmx
             from nidaqmx.constants import AcquisitionType, TerminalConfiguration
         except ImportError as exc:
-            raise SensorError("NI DAQ %s: the nidaqmx package is not importable (%s)" % (device, exc))
+            raise SensorError("NI DAQ %s: the nidaqmx package is not installed (%s); install it "
+                              "(pip install nidaqmx) and NI's NI-DAQmx driver, or use --netft HOST"
+                              % (device, exc))
         self.calibration = calibration
         self.device = device
         self.rate = rate

@@ -93,7 +93,10 @@ class MarkerPose:
 
     def relative(self, gray):
         """Rotation platform <- paw, or None (counted in ``dropped``) unless both markers are seen."""
-        found = self.marker_rotations(gray)
+        return self.relative_from(self.marker_rotations(gray))
+
+    def relative_from(self, found):
+        """:meth:`relative` from the result of :meth:`marker_rotations`."""
         paw, platform = self.ids
         if paw not in found or platform not in found:
             self.dropped += 1

@@ -52,15 +52,8 @@ class Paw:
         return self
 
     def messages(self, duration=None):
-        """Yield messages (enriched, see the module docstring) for ``duration`` seconds."""
-        clock = self.connection.clock
-        for msg in self.connection.messages(duration):
-            if msg.kind == "terrain":
-                labels = self.connection.decoder.labels
-                msg.fields["probabilities"] = dict(zip(labels, msg.probs))
-                msg.fields["t_impact_host"] = (clock.to_host(msg.impact_t_us)
-                                               if clock.ready and msg.t_host is not None else None)
-            yield msg
+        """Messages (see the module docstring) for ``duration`` seconds (None: until closed)."""
+        return self.connection.messages(duration)
 
     __iter__ = messages
 

@@ -12,6 +12,8 @@ client closes it, waits for the path to come back and reopens it. The decoder, i
 messages missed in between show up as one sequence gap, and a device that rebooted shows up as
 a restart, whose clock is fitted from scratch.
 
+Terrain messages also get ``t_impact_host``, the host time of the impact onset.
+
 Recorded logs (a regular file of raw link bytes, e.g. ``host_emulator run --serial-log``) are
 decoded as they are: no host arrival times, so ``t_host`` stays None. A log does not have to
 contain a hello.
@@ -163,6 +165,8 @@ class Connection:
         for msg in msgs:
             if msg.t_device_us is not None:
                 msg.t_host = self.clock.to_host(msg.t_device_us)
+            if msg.kind == "terrain":
+                msg.fields["t_impact_host"] = self.clock.to_host(msg.impact_t_us)
         return msgs
 
     def _check_version(self, msg):

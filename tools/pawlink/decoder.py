@@ -204,9 +204,9 @@ class Decoder:
         lo, hi, index, count = _TERRAIN.unpack_from(payload, 0)
         _exact(payload, _TERRAIN.size + count * _PROB.size, "terrain")
         probs = [_PROB.unpack_from(payload, _TERRAIN.size + 4 * k)[0] for k in range(count)]
-        label = self.labels[index] if index < len(self.labels) else "class%d" % index
+        names = self.labels + ["class%d" % k for k in range(len(self.labels), max(count, index + 1))]
         return {"impact_t_us": self._unwrap(lo | (hi << 16)), "label_index": index,
-                "label": label, "probs": probs}
+                "label": names[index], "probs": probs, "probabilities": dict(zip(names, probs))}
 
     def _parse_status(self, payload):
         fields = dict(zip(P.STATUS_FIELDS, _STATUS.unpack_from(payload, 0)))

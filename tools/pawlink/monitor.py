@@ -82,9 +82,8 @@ class MonitorState:
             terrain.add_row("terrain", "no footstep yet")
         else:
             t = self.terrain
-            probs = t.fields.get("probabilities") or {}
             terrain.add_row("terrain", Text(t.label, style="bold"),
-                            "  ".join("%s %.2f" % kv for kv in probs.items()))
+                            "  ".join("%s %.2f" % kv for kv in t.probabilities.items()))
         health = Table.grid(padding=(0, 2))
         s = self.status.fields if self.status is not None else {}
         health.add_row("rate", "%.1f FPS device, %.1f Hz force messages"

@@ -78,13 +78,9 @@ def to_ros(msg, frame_id="paw", clock=None, hardware_id="trace_paw"):
             "torque": {"x": 0.0, "y": 0.0, "z": 0.0}}}
     if msg.kind == "terrain":
         header = {"stamp": stamp(msg_time(msg, clock, msg.impact_t_us)), "frame_id": frame_id}
-        labels = list(msg.fields.get("probabilities") or [])
-        if not labels:
-            labels = ["class%d" % i for i in range(len(msg.probs))]
-        order = sorted(range(len(msg.probs)), key=lambda i: -msg.probs[i])
-        return {"header": header, "results": [
-            {"class_id": labels[i] if i < len(labels) else "class%d" % i,
-             "score": float(msg.probs[i])} for i in order]}
+        ranked = sorted(msg.probabilities.items(), key=lambda kv: -kv[1])
+        return {"header": header, "results": [{"class_id": name, "score": float(p)}
+                                              for name, p in ranked]}
     if msg.kind == "status":
         header = {"stamp": stamp(msg_time(msg, clock)), "frame_id": frame_id}
         level = 0 if not msg.faults else (2 if msg.fault_names and set(msg.fault_names) &

@@ -14,6 +14,7 @@ import array
 import gc
 import json
 import micropython
+import struct
 import sys
 
 FRAME_US = 1000000 // 43
@@ -42,17 +43,16 @@ _leak_n = 0
 _total0 = 0
 
 
-def _noise(n, amp, decay, seed):
-    out = array.array("h", bytearray(2 * n))
+def _noise(buf, start, amp, seed):
+    """Fill int16 samples of ``buf`` from ``start`` with noise decaying from ``amp`` (ints only,
+    so making the patterns leaves no garbage that would fragment the heap)."""
     x = seed
-    a = float(amp)
-    for i in range(n):
+    a = amp << 10
+    for i in range(start, len(buf) // 2):
         x = (1103515245 * x + 12345) & 0x7FFFFFFF
-        out[i] = int(a * ((x >> 8) % 2001 - 1000) / 1000)
-        a *= decay
-        if a < 30:
-            a = 30.0
-    return bytes(out)
+        struct.pack_into("<h", buf, 2 * i, (a >> 10) * ((x >> 8) % 2001 - 1000) // 1000)
+        a = max(a * 1019 // 1024, 30 << 10)
+    return a >> 10
 
 
 def configure(path):
@@ -65,11 +65,15 @@ def configure(path):
     leak_every = ctl.get("leak_every", 0)
     models = ctl.get("models", {})
     usb = open(path.rsplit("/", 1)[0] + "/usb.bin", "wb")
-    _quiet = _noise(BLOCK_SAMPLES, 30, 1.0, 7)
+    _quiet = bytearray(2 * BLOCK_SAMPLES)
+    _burst = (bytearray(2 * BLOCK_SAMPLES), bytearray(2 * BLOCK_SAMPLES),
+              bytearray(2 * BLOCK_SAMPLES))
+    _noise(_quiet, 0, 30, 7)
     # an impact: decaying broadband burst over three blocks (~96 ms), onset mid-block
-    _burst = (_quiet[:400] + _noise(BLOCK_SAMPLES - 200, 14000, 0.995, 11),
-              _noise(BLOCK_SAMPLES, 14000 * 0.995 ** 312, 0.995, 13),
-              _noise(BLOCK_SAMPLES, 14000 * 0.995 ** 824, 0.995, 17))
+    _noise(_burst[0], 0, 30, 7)
+    amp = _noise(_burst[0], 200, 14000, 11)
+    amp = _noise(_burst[1], 0, amp, 13)
+    _noise(_burst[2], 0, amp, 17)
     if leak_every and frames:
         _leak = array.array("i", bytearray(4 * (frames // leak_every + 1)))
     gc.collect()
@@ -168,6 +172,8 @@ def finish(error):
         "alloc_per_frame": churn // done if done else 0,
         "leak": list(_leak[:_leak_n]) if _leak else [],
         "leak_every": leak_every,
+        "stubs": sorted(name for name, m in sys.modules.items()
+                        if getattr(m, "__file__", "").startswith("/.stubs/")),
         "error": None if error is None else "%s: %s" % (type(error).__name__, error),
     }
     usb.close()

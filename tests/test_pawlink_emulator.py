@@ -1,0 +1,156 @@
+"""pawlink against the real firmware: board/main.py under the emulator, over its pty.
+
+One emulator run (``python -m host_emulator run board/main.py --pty --stimulus virtual:walk``,
+paced to the wall clock, with a serial log of every byte it sent) serves three checks:
+the monitor CLI's captured view, reconnection after the port is unplugged and plugged back in,
+and (last, as it waits for the run to end and its log to be complete) an MCAP recording
+compared message by message with the serial log.
+"""
+import math
+import os
+import re
+import select
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.test_pawlink import PtyDevice
+from tools import pawlink
+from tools.pawlink.decoder import decode_bytes
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+SECONDS = 25
+
+
+def _missing():
+    if not (ROOT / "board" / "main.py").exists():
+        return "board/main.py (firmware) is not there yet"
+    try:
+        import tools.virtual_paw.stimulus  # noqa: F401
+    except ImportError as exc:
+        return "the virtual:walk stimulus is not importable (%s)" % exc
+    return None
+
+
+@pytest.fixture(scope="module")
+def emulator(tmp_path_factory):
+    reason = _missing()
+    if reason:
+        pytest.skip(reason)
+    log = tmp_path_factory.mktemp("emu") / "serial.bin"
+    proc = subprocess.Popen(
+        [PY, "-m", "host_emulator", "run", "board/main.py", "--pty", "--stimulus",
+         "virtual:walk", "--seconds", str(SECONDS), "--serial-log", str(log)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    err, pty = [], None
+    deadline = time.monotonic() + 60
+    while pty is None and time.monotonic() < deadline and proc.poll() is None:
+        line = proc.stderr.readline()
+        err.append(line)
+        match = re.match(r"PTY (\S+)", line)
+        pty = match.group(1) if match else None
+    if pty is None:
+        proc.kill()
+        pytest.fail("the emulator gave no 'PTY /dev/pts/N' line:\n" + "".join(err)
+                    + (proc.stderr.read() if proc.poll() is not None else ""))
+    drain = threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True)
+    drain.start()
+    yield pty, log, proc
+    proc.kill()
+    proc.wait()
+
+
+def test_monitor_once_shows_the_live_paw(emulator):
+    pty, _, _ = emulator
+    proc = subprocess.run([PY, "-m", "tools.pawlink", "monitor", pty, "--once", "--duration",
+                           "3"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    assert re.search(r"TRACE Paw  fw \S+  profile 4\.4", text), text
+    fps = float(re.search(r"([\d.]+) FPS device", text).group(1))
+    assert 40.0 < fps < 44.0, text
+    assert int(re.search(r"heap free\s+(\d+) B", text).group(1)) > 10_000
+    assert re.search(r"clock\s+offset [\d.]+ s  drift [+-][\d.]+ ppm", text), text
+    assert "CRC 0" in text, text
+
+
+def test_reconnects_after_the_cable_is_pulled(emulator, tmp_path):
+    pty, _, _ = emulator
+    emu_fd = os.open(pty, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    cable = PtyDevice(tmp_path / "ttyPAW")
+    stop = threading.Event()
+
+    def relay():            # emulator pty <-> the pluggable port the client opens
+        while not stop.is_set():
+            ready = select.select([emu_fd], [], [], 0.01)[0]
+            if ready:
+                cable.write(os.read(emu_fd, 4096))
+            if cable.any():
+                data = cable.read(4096)
+                if data:
+                    os.write(emu_fd, data)
+
+    thread = threading.Thread(target=relay, daemon=True)
+    thread.start()
+    conn = pawlink.Connection(str(cable.path), hello_timeout=5, reconnect_timeout=10)
+    frames, unplugged = [], False
+    try:
+        for msg in conn.messages(duration=20):
+            if msg.kind != "status":
+                continue
+            frames.append((conn.reconnects, msg.frames))
+            if len(frames) == 2 and not unplugged:
+                cable.unplug()
+                time.sleep(1.5)                 # a status message falls into the gap
+                cable.plug()
+                unplugged = True
+            if sum(r for r, _ in frames) >= 2:
+                break
+    finally:
+        stop.set()
+        thread.join(2)
+        conn.close()
+        os.close(emu_fd)
+    assert conn.reconnects == 1
+    assert [r for r, _ in frames] == [0, 0, 1, 1]
+    counts = [f for _, f in frames]
+    assert counts == sorted(counts) and counts[2] - counts[1] > 1.5 * 43
+    assert conn.stats.seq_gaps >= 1 and conn.stats.lost >= 1 and conn.stats.restarts == 0
+
+
+def test_recording_matches_the_serial_log_message_for_message(emulator, tmp_path):
+    pty, log, emu = emulator
+    out = tmp_path / "walk.mcap"
+    proc = subprocess.run([PY, "-m", "tools.pawlink", "record", pty, "--out", str(out),
+                           "--duration", "5", "--frame-id", "lf_foot"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    emu.wait(timeout=SECONDS + 30)          # the serial log is complete once the run ends
+    sent = {m.seq: m for m in decode_bytes(log.read_bytes())[0]}
+    from mcap_ros2.reader import read_ros2_messages
+    recorded = list(read_ros2_messages(str(out)))
+    statuses = [r for r in recorded if r.channel.topic == "/diagnostics"]
+    assert len(statuses) >= 3
+    for r in statuses:
+        values = {kv.key: kv.value for kv in r.ros_msg.status[0].values}
+        assert values["frames"] == str(sent[r.sequence_count].frames)
+    forces = [r for r in recorded if r.channel.topic == "/paw/force"]
+    if not forces and "force_model" in statuses[-1].ros_msg.status[0].message + \
+            ",".join(kv.value for kv in statuses[-1].ros_msg.status[0].values):
+        pytest.skip("firmware reports force_model fault (models/force.* missing): no force "
+                    "stream to compare; diagnostics matched")
+    assert len(forces) > 4 * 40
+    seqs = [r.sequence_count for r in forces]
+    expected = [s for s in range(seqs[0], seqs[-1] + 1) if s in sent and sent[s].kind == "force"]
+    assert seqs == expected                                  # none missing, none extra
+    for r in forces:
+        w, m = r.ros_msg.wrench, sent[r.sequence_count]
+        assert (w.force.x, w.force.y, w.force.z) == (m.fx, m.fy, m.fz)
+        assert r.ros_msg.header.frame_id == "lf_foot" and w.torque.z == 0.0
+        stamp = r.ros_msg.header.stamp.sec + r.ros_msg.header.stamp.nanosec * 1e-9
+        assert math.isclose(stamp, r.log_time_ns * 1e-9, abs_tol=1e-6)

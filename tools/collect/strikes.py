@@ -1,0 +1,115 @@
+"""Footstep strikes for a named terrain: stitch the paw's audio, find impacts, cut 1-s clips.
+
+    seg = StrikeSegmenter()                     # the firmware's own detector and settings
+    for first_t_us, rate, samples in chunks:    # audio_clip messages, streamed or requested
+        for clip, info in seg.feed(first_t_us, samples, rate):
+            writer.add_clip("gravel", clip, **info)
+
+Stitching: the collection firmware sends audio either as every 512-sample block (``"audio":
+"stream"``) or as overlapping 480-ms clips on request. Both start on a block boundary, so a
+chunk's first sample number is its device time rounded to whole blocks (32 ms) from the first
+chunk: the stamps' jitter (the callback's scheduling delay) does not move samples. Overlaps are
+skipped; a gap (lost chunks) is counted and the detector restarts after it, so no clip spans one.
+
+Segmentation: ``board/lib/detector.py`` (loaded through ``host_emulator.boardlib``, with the
+default settings of ``board/lib/paw_config.py``) scans the stitched stream block by block, as
+on the paw. Each onset gives a clip of ``clip_s`` seconds starting ``pre_s`` before it, like the
+virtual paw's clips (one impact, at 0.2-0.6 s), once all its samples are in.
+"""
+import os
+
+import numpy as np
+
+from host_emulator import boardlib
+
+BLOCK = 512
+RATE = 16000
+BOARD = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                     "board")
+
+
+def firmware_detector(settings=None):
+    """A ``board/lib/detector.Detector`` with the firmware's default (or given) settings."""
+    det = boardlib.load("detector", flash=BOARD)
+    cfg = dict(boardlib.load("paw_config", flash=BOARD).DEFAULTS["detector"])
+    cfg.update(settings or {})
+    return det.Detector(**cfg)
+
+
+class StrikeSegmenter:
+    """Stitched audio -> (1-s int16 clip, info) per detected impact."""
+
+    def __init__(self, clip_s=1.0, pre_s=0.3, detector_settings=None, keep_s=4.0):
+        from host_emulator.openmv.ulab import numpy as unp
+        self._unp = unp
+        self.settings = detector_settings
+        self.clip = int(clip_s * RATE)
+        self.pre = int(pre_s * RATE)
+        self.keep = int(keep_s * RATE)
+        self.t0_us = None
+        self.next = None                # absolute number of the next sample expected
+        self.base = 0                   # absolute number of buf[0]
+        self.buf = np.zeros(0, np.int16)
+        self.scanned = 0                # absolute number of the next sample to detect on
+        self.pending = []               # onsets whose clip is not complete yet
+        self.onsets = 0
+        self.gaps = 0
+        self.gap_samples = 0
+        self.duplicates = 0
+        self._restart()
+
+    def _restart(self):
+        self.detector = firmware_detector(self.settings)
+        self.pending = []
+
+    def _first_sample(self, first_t_us, rate):
+        if rate != RATE:
+            raise ValueError("audio at %d Hz: the paw's microphone runs at %d Hz" % (rate, RATE))
+        if self.t0_us is None:
+            self.t0_us = first_t_us
+        blocks = round((first_t_us - self.t0_us) * RATE / 1e6 / BLOCK)
+        return blocks * BLOCK
+
+    def feed(self, first_t_us, samples, rate=RATE):
+        """Add one chunk; return the clips completed by it as a list of (samples, info)."""
+        samples = np.asarray(samples, np.int16)
+        start = self._first_sample(first_t_us, rate)
+        if self.next is None:
+            self.next = self.base = self.scanned = start
+        if start + len(samples) <= self.next:
+            self.duplicates += 1
+            return []
+        if start > self.next:                         # lost audio: do not stitch across it
+            self.gaps += 1
+            self.gap_samples += start - self.next
+            self.buf = np.zeros(0, np.int16)
+            self.base = self.scanned = self.next = start
+            self._restart()
+        self.buf = np.concatenate([self.buf, samples[self.next - start:]])
+        self.next = start + len(samples)
+        return self._scan()
+
+    def _scan(self):
+        unp = self._unp
+        while self.scanned + BLOCK <= self.next:
+            i = self.scanned - self.base
+            block = unp.frombuffer(bytearray(self.buf[i:i + BLOCK].astype("<i2").tobytes()),
+                                   dtype=unp.int16)
+            onset = self.detector.process(block, self.scanned)
+            if onset >= 0:
+                self.onsets += 1
+                self.pending.append(onset)
+            self.scanned += BLOCK
+        out = []
+        while self.pending and self.pending[0] - self.pre + self.clip <= self.next:
+            onset = self.pending.pop(0)
+            start = max(self.base, onset - self.pre)
+            i = start - self.base
+            clip = self.buf[i:i + self.clip]
+            t_us = int(self.t0_us + onset * 1e6 / RATE)
+            out.append((clip.copy(), {"onset": int(onset - start), "t_us": t_us}))
+        horizon = min([self.scanned] + [o - self.pre for o in self.pending]) - self.keep
+        if horizon > self.base:
+            self.buf = self.buf[horizon - self.base:]
+            self.base = horizon
+        return out
