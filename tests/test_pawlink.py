@@ -27,7 +27,7 @@ from tests.test_protocol import BytePort, board_link
 from tools import pawlink
 from tools.pawlink.monitor import capture
 from tools.pawlink.protocol import P
-from tools.pawlink.record import Recorder, read_mcap, record
+from tools.pawlink.record import read_mcap, record
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable

@@ -151,7 +151,8 @@ class Run:
     def failure(self):
         """The failing allocation and the board source line it came from, as one message."""
         if self.report.get("error") or self.rc:
-            text = self.report.get("error") or self.stderr.strip().splitlines()[-1:]
+            text = self.report.get("error") or (self.stderr.strip().splitlines() or
+                                                ["exit status %d" % self.rc])[-1]
             where = re.findall(r'File "([^"]+)", line (\d+)', self.stderr)
             board = [w for w in where if not w[0].startswith("/.stubs")]
             line = ""
@@ -234,9 +235,12 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs):
     probe = probe_flash(tmp, first.report.get("stubs", []))
     stub_need, _ = min_heap(probe, profile, 2, facts, HEAP_LIMIT, stubs)
     fit = run_board(flash, profile, HEAP_LIMIT + stub_need, frames, facts, stubs=stubs)
+    name = "peak, profile %s" % profile
+    if not fit.clean and "MemoryError" not in fit.failure():
+        budget.add("GC heap", name, "run failed", kb(HEAP_LIMIT), False, fit.failure())
+        return fit
     high = HEAP_LIMIT + stub_need if fit.clean else 2 * HEAP_LIMIT + stub_need
     need, top = min_heap(flash, profile, frames, facts, high, stubs)
-    name = "peak, profile %s" % profile
     peak = None if need is None else need - stub_need - top.report.get("fb_shadow", 0)
     if fit.clean:
         note = "%d frames, %d impacts -> %d force, %d terrain msgs; stand-ins %s excluded" % (

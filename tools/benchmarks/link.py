@@ -14,7 +14,7 @@ import time
 
 from host_emulator import boardlib, runner, runtime
 from tools.pawlink.decoder import Decoder
-from tools.pawlink.protocol import BOARD_DIR, P
+from tools.pawlink.protocol import BOARD_DIR
 
 N_DEVICE = 2000
 DEVICE_SCRIPT = """

@@ -6,7 +6,7 @@
     dec.feed(b"", final=True)           # at end of a file: settle what is left
 
 Resynchronisation: every byte position is a sync candidate. A candidate whose header is
-implausible (unknown type, oversize length) or whose CRC fails costs one byte, and the scan goes
+implausible (unknown type, a length its type cannot have) or whose CRC fails costs one byte, and the scan goes
 on from the next byte, so every intact frame after any corruption is found. Only a frame whose
 CRC checks moves the scan past its whole length. Random bytes never raise: a frame whose CRC
 checks but whose payload does not parse counts as ``malformed``.
@@ -29,6 +29,17 @@ _FRAME = struct.Struct(P.FRAME_FMT)
 _AUDIO = struct.Struct(P.AUDIO_FMT)
 _PROB = struct.Struct(P.PROB_FMT)
 _KNOWN_TYPES = frozenset(P.TYPE_NAMES)
+# Payload lengths each type can have in this version: a corrupted length field is caught in the
+# header instead of holding the scan until up to 4 kB have arrived.
+_LENGTHS = {
+    P.HELLO: (4, P.MAX_PAYLOAD),
+    P.FORCE: (_FORCE.size, _FORCE.size),
+    P.TERRAIN: (_TERRAIN.size, _TERRAIN.size + 4 * 255),
+    P.STATUS: (_STATUS.size + 1, _STATUS.size + 1 + 255),
+    P.FRAME: (_FRAME.size + 1, _FRAME.size + P.CHUNK_MAX),
+    P.AUDIO_CLIP: (_AUDIO.size + 1, _AUDIO.size + P.CHUNK_MAX),
+    P.REQUEST: (1, 1),
+}
 
 
 class MalformedPayload(ValueError):
@@ -126,7 +137,8 @@ class Decoder:
                     pos = n
                 break
             _, _, version, mtype, seq, t_lo, t_hi, length = _HEADER.unpack_from(buf, pos)
-            if mtype not in _KNOWN_TYPES or length > P.MAX_PAYLOAD:
+            if mtype not in _KNOWN_TYPES or length > P.MAX_PAYLOAD or (
+                    version == P.VERSION and not _LENGTHS[mtype][0] <= length <= _LENGTHS[mtype][1]):
                 self.stats.header_errors += 1
                 self.stats.skipped_bytes += 1
                 pos += 1

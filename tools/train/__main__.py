@@ -149,6 +149,7 @@ def run_train(a):
 
 def run_grid(a):
     from tools.train import pipeline
+    pipeline.ensure_dataset(a.data)
     ds = pipeline.load(a.data)
     path = pipeline.run_grid(ds, a.data, a.reports, a.seed, a.epochs, a.quick, a.task)
     pipeline.log("wrote " + path)

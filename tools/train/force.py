@@ -156,7 +156,7 @@ def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=2e-3, patience=15, d
 
     Early stopping on validation MAE with the best weights restored."""
     keras = _keras()
-    model.compile(optimizer=keras.optimizers.Adam(lr), loss="mae")
+    model.compile(optimizer=keras.optimizers.Adam(lr), loss="mae", steps_per_execution=32)
     stop = keras.callbacks.EarlyStopping(patience=patience, restore_best_weights=True)
     return model.fit(x, y, validation_data=(x_val, y_val), epochs=epochs, batch_size=batch,
                      shuffle=True, verbose=0, callbacks=[stop, _Progress(epochs, desc)])

@@ -58,10 +58,14 @@ class TerrainNet(ClassifierMixin, BaseEstimator):
         self.std_ = np.where(x.std(axis=0) > 0, x.std(axis=0), 1.0)
         self.model_ = self.build(x.shape[1], len(self.classes_))
         self.model_.compile(optimizer=keras.optimizers.Adam(self.lr),
-                            loss="sparse_categorical_crossentropy")
+                            loss="sparse_categorical_crossentropy", steps_per_execution=64)
+        # ``epochs`` shuffled passes laid end to end and run as one Keras epoch: the same
+        # mini-batch updates without Keras' per-epoch overhead (which dominates at this size)
+        rng = np.random.default_rng(self.seed)
+        order = np.concatenate([rng.permutation(len(x)) for _ in range(self.epochs)])
         target = np.searchsorted(self.classes_, y)
-        self.model_.fit(self.standardise(x), target, epochs=self.epochs, batch_size=self.batch,
-                        shuffle=True, verbose=0)
+        self.model_.fit(self.standardise(x)[order], target[order], epochs=1, batch_size=self.batch,
+                        shuffle=False, verbose=0)
         return self
 
     def standardise(self, x):

@@ -7,7 +7,7 @@ Image formation, for one unit (:class:`tools.virtual_paw.unit.Unit`):
 2. Deformation: :func:`tools.virtual_paw.elastic.deform` moves and enlarges the dots.
 3. Camera: sole -> image by the unit's offset, rotation and scale about the image centre.
 4. Dots are drawn as discs with a linear edge ramp whose width is the lens blur (edge spread),
-   each as an 11x11 patch taken from a per-unit bank (1/8-pixel offsets, 1/8-pixel radius
+   each as a 13x13 patch taken from a per-unit bank (1/8-pixel offsets, 1/8-pixel radius
    steps); the patches are summed with one ``np.bincount``.
 5. Light: two side LEDs with inverse-square falloff and the unit's asymmetry, lens vignetting
    (cos^4) and the sensor's fixed-pattern gain, precomputed; per frame an exposure gain.
@@ -23,7 +23,7 @@ from tools.virtual_paw import elastic
 from tools.virtual_paw.unit import Unit
 
 HEIGHT, WIDTH = 160, 240
-PATCH = 11                      # dot patch size; radius * max scale + blur must stay < 5.5 px
+PATCH = 13                      # dot patch size; radius * max scale + blur / 2 must stay < 6.5 px
 PAD = PATCH                     # canvas margin so patches never leave the canvas
 NOISE_POOL = 1 << 18
 SUBPIXEL = 8                    # dot positions are drawn to 1/8 pixel

@@ -21,7 +21,7 @@ class Unit:
       of both;
     - ``led_brightness`` 175..225 DN, ``led_asymmetry`` -0.35..0.35 (left/right LED ratio - 1);
     - ``camera_offset`` +-8 px, ``camera_rotation`` +-8 deg, ``camera_scale`` 0.95..1.05,
-      ``focus_blur`` 0.8..1.8 px (edge-spread width of a dot);
+      ``focus_blur`` 1.2..2.4 px (edge-spread width of a dot);
     - ``stiffness`` 0.8..1.2 (silicone modulus relative to nominal Shore 10A);
     - ``mic_gain`` 0.7..1.4 (microphone sensitivity and PDM gain).
     """
@@ -40,7 +40,7 @@ class Unit:
         self.camera_offset = rng.uniform(-8.0, 8.0, 2)
         self.camera_rotation = rng.uniform(-8.0, 8.0)
         self.camera_scale = rng.uniform(0.95, 1.05)
-        self.focus_blur = rng.uniform(0.8, 1.8)
+        self.focus_blur = rng.uniform(1.2, 2.4)
         self.stiffness = rng.uniform(0.8, 1.2)
         self.mic_gain = rng.uniform(0.7, 1.4)
         # Seed for the per-dot draws (placement error, ink, missing dots) and fixed-pattern noise.

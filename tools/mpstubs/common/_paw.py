@@ -40,7 +40,6 @@ _burst = None
 _stats = {"blocks": 0, "dropped": 0, "impacts": 0}
 _leak = None
 _leak_n = 0
-_total0 = 0
 
 
 def _noise(buf, start, amp, seed):
@@ -134,10 +133,8 @@ def advance(us):
 
 def snapshot():
     """One camera frame: count it, end the run after ``frames``, deliver due audio."""
-    global frame, _total0, _leak_n
+    global frame, _leak_n
     frame += 1
-    if frame == 1:
-        _total0 = micropython.mem_total()
     if frames and frame > frames:
         raise SystemExit
     if leak_every and frame % leak_every == 0:
@@ -160,7 +157,6 @@ def model_facts(path):
 def finish(error):
     """Print the run report as one ``PAW-REPORT {json}`` line on stdout."""
     done = frame - 1 if frames and frame > frames else frame
-    churn = micropython.mem_total() - _total0
     gc.collect()
     report = {
         "frames": done,
@@ -169,7 +165,6 @@ def finish(error):
         "impacts": _stats["impacts"],
         "live_end": gc.mem_alloc(),
         "fb_shadow": fb_shadow,
-        "alloc_per_frame": churn // done if done else 0,
         "leak": list(_leak[:_leak_n]) if _leak else [],
         "leak_every": leak_every,
         "stubs": sorted(name for name, m in sys.modules.items()

@@ -1,8 +1,9 @@
 """``ulab.scipy.linalg`` (``code/scipy/linalg/linalg.c``): ``solve_triangular(A, b, lower=False)``
 and ``cho_solve(L, b)`` (``L`` lower-triangular from ``numpy.linalg.cholesky``). Float out."""
+import importlib  # scipy is imported on first use: it costs seconds at start-up
+
 
 import numpy as _np
-import scipy.linalg as _linalg
 
 from host_emulator.openmv.ulab import _ndarray as _nd
 
@@ -27,7 +28,7 @@ def solve_triangular(A, b, lower=False):
     rhs = b._a.astype(_np.float64)
     if rhs.shape[0] != a.shape[0]:
         raise ValueError("shapes do not match")
-    return _out(_linalg.solve_triangular(a, rhs, lower=lower), a.shape[0])
+    return _out(importlib.import_module('scipy.linalg').solve_triangular(a, rhs, lower=lower), a.shape[0])
 
 
 def cho_solve(L, b):
@@ -35,4 +36,4 @@ def cho_solve(L, b):
     rhs = b._a.astype(_np.float64)
     if rhs.shape[0] != a.shape[0]:
         raise ValueError("shapes do not match")
-    return _out(_linalg.cho_solve((a, True), rhs), a.shape[0])
+    return _out(importlib.import_module('scipy.linalg').cho_solve((a, True), rhs), a.shape[0])

@@ -3,9 +3,9 @@ of second-order sections, each row ``b0 b1 b2 a0 a1 a2`` (a0 is taken as 1). Ret
 ``(y, zf)`` when ``zi`` (shape (n_sections, 2)) is given. Computed in float64 here; the board
 works in float32, so results agree to float32 rounding.
 """
+import importlib  # scipy is imported on first use: it costs seconds at start-up
 
 import numpy as _np
-import scipy.signal as _signal
 
 from host_emulator.openmv.ulab import _ndarray as _nd
 
@@ -29,13 +29,13 @@ def sosfilt(sos, x, *, zi=None):
     coeffs[:, 3] = 1.0
     dev = _nd.device()
     if zi is None:
-        y = _signal.sosfilt(coeffs, signal)
+        y = importlib.import_module('scipy.signal').sosfilt(coeffs, signal)
         res = _nd.new(y.astype(_np.float32), dev)
     else:
         state = _host(zi)
         if state.shape != (coeffs.shape[0], 2):
             raise ValueError("zi must be an ndarray of shape (n_section, 2)")
-        y, zf = _signal.sosfilt(coeffs, signal, zi=state)
+        y, zf = importlib.import_module('scipy.signal').sosfilt(coeffs, signal, zi=state)
         res = (_nd.new(y.astype(_np.float32), dev), _nd.new(zf.astype(_np.float32), dev))
     _nd.charge(dev, 5 * signal.size * coeffs.shape[0])
     return res
