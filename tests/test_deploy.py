@@ -127,10 +127,17 @@ def test_missing_port_is_named(tmp_path):
 
 def test_old_firmware_and_full_flash_are_named(openmv_device, monkeypatch):
     dev = deploy.Device(openmv_device.port, resume=True)
-    monkeypatch.setattr(deploy, "MIN_FIRMWARE", (4, 5, 0))
-    with pytest.raises(deploy.DeployError, match="oldest supported is 4.5.0"):
+    # the virtual device reports 4.4.2 (tools/mpstubs/4.4); move the supported ranges around it
+    monkeypatch.setattr(deploy, "SUPPORTED", (((4, 5, 6), (4, 99, 99)),))
+    monkeypatch.setattr(deploy, "MIN_FIRMWARE", (4, 5, 6))
+    with pytest.raises(deploy.DeployError, match="4.4.2; the oldest supported is 4.5.6"):
         deploy.check_device(dev, 1)
-    monkeypatch.setattr(deploy, "MIN_FIRMWARE", (4, 4, 0))
+    monkeypatch.setattr(deploy, "SUPPORTED", (((4, 0, 0), (4, 4, 1)), ((4, 5, 6), (4, 9, 9))))
+    monkeypatch.setattr(deploy, "MIN_FIRMWARE", (4, 0, 0))
+    with pytest.raises(deploy.DeployError, match="4.4.2; no profile covers it"):
+        deploy.check_device(dev, 1)
+    monkeypatch.undo()
+    assert deploy.check_device(dev, 1)["omv"] == [4, 4, 2]
     with pytest.raises(deploy.DeployError, match="free; delete"):
         deploy.check_device(dev, 1 << 60)
 

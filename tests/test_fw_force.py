@@ -1,10 +1,11 @@
 """Force from the firmware equals TFLM inference on the same preprocessed frames.
 
-The firmware runs ``board/main.py`` on the virtual walk with the published force model (both
+The firmware runs ``board/main.py`` on the virtual walk with the force model the flash gets
+(``tools.emulate.stage``: the trained ``models/force.tflite``, else the published one; both
 profiles: ``tf`` 4.4 and ``ml`` 4.6). Every force message is checked against TFLM (the
 ``tflite_micro`` Python runtime, outside the emulator) fed the same camera frame shrunk by
 OpenMV's nearest-neighbour rule (16.16 fixed point: source index ``(i * floor(65536 /
-scale)) >> 16``, scale 45/240 = 30/160 = 0.1875), scaled x/255, de-normalised with the
+scale)) >> 16``, e.g. scale 45/240 = 30/160 = 0.1875), scaled x/255, de-normalised with the
 sidecar's output scaling.
 """
 import json
@@ -18,11 +19,7 @@ from tools import emulate
 from tools.virtual_paw.stimulus import make
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
-MODEL = SHARED / "reference_models" / "trace_paw" / "Model_30x45_0.tflite"
 FRAME_US = 1e6 / 43
-
-pytestmark = pytest.mark.skipif(not MODEL.exists(), reason="../shared/reference_models is absent")
 
 
 def nearest(frame, w=45, h=30):
@@ -34,31 +31,39 @@ def nearest(frame, w=45, h=30):
 
 
 class Reference:
-    """TFLM on the published model, with the reference sidecar's output scaling."""
+    """TFLM on the flash's force model, with its sidecar's input size and output scaling."""
 
-    def __init__(self):
+    def __init__(self, flash):
         from tflite_micro.python.tflite_micro import runtime as tflm
-        self.ip = tflm.Interpreter.from_bytes(MODEL.read_bytes())
-        scaling = json.loads((REPO / "models" / "reference" / "force.json").read_text())[
-            "output"]["scaling"]
+        contract = json.loads((flash / "models" / "force.json").read_text())
+        model = flash / "models" / contract["model"]
+        if not model.exists():
+            pytest.skip("no force model: neither models/force.tflite nor ../shared")
+        self.ip = tflm.Interpreter.from_bytes(model.read_bytes())
+        resize = contract["input"]["resize"]
+        self.size = (resize["width"], resize["height"])
+        scaling = contract["output"]["scaling"]
         self.lo = np.array(scaling["min"], np.float32)
         self.span = np.array(scaling["max"], np.float32) - self.lo
 
     def force(self, frame):
-        x = (nearest(frame).astype(np.float32) * (np.float32(1.0) / np.float32(255.0)))
-        self.ip.set_input(x.reshape(1, 30, 45, 1), 0)
+        w, h = self.size
+        x = (nearest(frame, w, h).astype(np.float32) * (np.float32(1.0) / np.float32(255.0)))
+        self.ip.set_input(x.reshape(1, h, w, 1), 0)
         self.ip.invoke()
         return np.asarray(self.ip.get_output(0)).reshape(3) * self.span + self.lo
 
 
 @pytest.mark.parametrize("profile", ["4.4", "4.6"])
-def test_force_messages_equal_tflm_on_the_same_frames(profile):
-    result, rec, notes = emulate.run(profile, seconds=1.5, stimulus="virtual:walk,seed=2")
+def test_force_messages_equal_tflm_on_the_same_frames(profile, tmp_path):
+    flash, notes = emulate.stage(str(tmp_path))
+    ref = Reference(tmp_path)
+    result, rec, _ = emulate.run(profile, seconds=1.5, stimulus="virtual:walk,seed=2",
+                                 flash=flash)
     assert result.error is None
     forces = rec.of("force")
     assert len(forces) >= 40
     walk = make(seed=2)
-    ref = Reference()
     worst = 0.0
     for m in forces:
         k = int(round(m.t_device_us / FRAME_US - 0.25))

@@ -4,6 +4,7 @@ Models: the published force model, and for terrain the published audio model und
 sidecar with this project's features (``tools.emulate.probe_terrain_contract``; its labels are
 meaningless, only the terrain path is exercised), unless trained models are in ``models/``.
 """
+import json
 import os
 from pathlib import Path
 
@@ -86,7 +87,9 @@ def test_corrupt_force_model_is_a_fault(tmp_path):
     F = _faults()
     dev = runtime.Device("4.6", stimulus=stimulus.parse("virtual:walk"), seconds=3)
     flash, _ = emulate.stage(str(tmp_path))
-    with open(os.path.join(flash, "models", "Model_30x45_0.tflite"), "r+b") as f:
+    with open(os.path.join(flash, "models", "force.json")) as f:
+        model = json.load(f)["model"]
+    with open(os.path.join(flash, "models", model), "r+b") as f:
         f.seek(5000)
         f.write(b"\x00\x01\x02")
     rec = _run_on_device(tmp_path, dev, staged=True)

@@ -350,3 +350,23 @@ def test_serve_publishes_force_on_a_foxglove_websocket(tmp_path):
         stop.set()
         thread.join(2)
     assert result["n"] > 20
+
+
+def test_api_callbacks_receive_typed_messages(tmp_path):
+    log = tmp_path / "run.bin"
+    log.write_bytes(walk_log())
+    paw = pawlink.open(str(log))
+    seen = {"force": [], "terrain": [], "*": []}
+    paw.on("force", seen["force"].append).on("terrain", seen["terrain"].append)
+    paw.on("*", seen["*"].append)
+    with pytest.raises(ValueError, match="unknown message kind 'forces'"):
+        paw.on("forces", print)
+    paw.run()
+    assert len(seen["force"]) == 200 and len(seen["*"]) == 209
+    assert seen["force"][3].fz == pytest.approx(5.3) and seen["force"][3].t_host is None
+    t = seen["terrain"][0]
+    assert t.probabilities["gravel"] == pytest.approx(0.5) and t.label == "gravel"
+    assert t.t_device_us - t.impact_t_us == 40_000
+    with pytest.raises(AttributeError, match="force message has no field 'label'"):
+        seen["force"][0].label
+    assert paw.hello["models"]["terrain"] == "cd" * 8

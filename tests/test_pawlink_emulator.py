@@ -1,7 +1,8 @@
 """pawlink against the real firmware: board/main.py under the emulator, over its pty.
 
 One emulator run (``python -m host_emulator run board/main.py --pty --stimulus virtual:walk``,
-paced to the wall clock, with a serial log of every byte it sent) serves three checks:
+paced to the wall clock, with a serial log of every byte it sent; until trained models are
+shipped, the flash gets the published force model from ../shared) serves three checks:
 the monitor CLI's captured view, reconnection after the port is unplugged and plugged back in,
 and (last, as it waits for the run to end and its log to be complete) an MCAP recording
 compared message by message with the serial log.
@@ -10,6 +11,7 @@ import math
 import os
 import re
 import select
+import shutil
 import subprocess
 import sys
 import threading
@@ -18,11 +20,13 @@ from pathlib import Path
 
 import pytest
 
+from host_emulator import runner
 from tests.test_pawlink import PtyDevice
 from tools import pawlink
 from tools.pawlink.decoder import decode_bytes
 
 ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
 PY = sys.executable
 SECONDS = 25
 
@@ -37,14 +41,29 @@ def _missing():
     return None
 
 
+def _flash(dest):
+    """Script and flash arguments: the deploy layout, with the published force model (and the
+    firmware's reference sidecar for it) when no trained models/force.tflite exists yet."""
+    published = SHARED / "reference_models" / "trace_paw" / "Model_30x45_0.tflite"
+    sidecar = ROOT / "models" / "reference" / "force.json"
+    if (ROOT / "models" / "force.tflite").exists() or not (published.exists() and sidecar.exists()):
+        return ["board/main.py"]
+    dest.mkdir()
+    runner.stage_flash(str(dest))
+    shutil.copy(published, dest / "models" / published.name)
+    shutil.copy(sidecar, dest / "models" / "force.json")
+    return [str(dest / "main.py"), "--flash", str(dest)]
+
+
 @pytest.fixture(scope="module")
 def emulator(tmp_path_factory):
     reason = _missing()
     if reason:
         pytest.skip(reason)
-    log = tmp_path_factory.mktemp("emu") / "serial.bin"
+    tmp = tmp_path_factory.mktemp("emu")
+    log = tmp / "serial.bin"
     proc = subprocess.Popen(
-        [PY, "-m", "host_emulator", "run", "board/main.py", "--pty", "--stimulus",
+        [PY, "-m", "host_emulator", "run", *_flash(tmp / "flash"), "--pty", "--stimulus",
          "virtual:walk", "--seconds", str(SECONDS), "--serial-log", str(log)],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     err, pty = [], None
@@ -144,6 +163,10 @@ def test_recording_matches_the_serial_log_message_for_message(emulator, tmp_path
             ",".join(kv.value for kv in statuses[-1].ros_msg.status[0].values):
         pytest.skip("firmware reports force_model fault (models/force.* missing): no force "
                     "stream to compare; diagnostics matched")
+    # bytes the pty held from before the client opened it may precede a gap; from the hello
+    # the client asked for on, the stream must be complete
+    hello_seq = next(r.sequence_count for r in recorded if r.channel.topic == "/paw/hello")
+    forces = [r for r in forces if r.sequence_count > hello_seq]
     assert len(forces) > 4 * 40
     seqs = [r.sequence_count for r in forces]
     expected = [s for s in range(seqs[0], seqs[-1] + 1) if s in sent and sent[s].kind == "force"]

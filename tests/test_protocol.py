@@ -328,3 +328,20 @@ def test_link_runs_under_real_micropython(tmp_path):
     assert msgs[1 + 7].fx == 3.5 and msgs[-2].label == "snow"
     assert msgs[-2].t_device_us - msgs[-2].impact_t_us == 50 * 23256
     assert msgs[-1].fault_names == ["camera"] and stats.crc_errors == 0
+
+
+@pytest.mark.skipif(not MICROPYTHON.exists(), reason="micropython unix port not in .venv")
+def test_force_message_allocates_nothing_under_micropython(tmp_path):
+    """On the unix port (64-bit small ints, so the CRC is no big int) the 43 Hz path is
+    allocation-free; on the 32-bit board only the CRC's int remains."""
+    script = tmp_path / "alloc.py"
+    script.write_text(
+        "import sys, gc\nsys.path.insert(0, %r)\nimport link\n"
+        "class Null:\n    def write(s, d): return len(d)\n"
+        "l = link.Link(Null())\nt = l._ticks\nl.force(t, 1.0, 2.0, 3.0)\n"
+        "fx = 1.5\ni = 0\na = 0\ngc.collect()\na = gc.mem_alloc()\n"
+        "while i < 200:\n    l.force(t, fx, fx, fx)\n    i += 1\n"
+        "print(gc.mem_alloc() - a)\n" % str(Path(BOARD_DIR) / "lib"))
+    out = subprocess.run([str(MICROPYTHON), str(script)], capture_output=True, text=True,
+                         timeout=30, check=True).stdout
+    assert int(out) == 0

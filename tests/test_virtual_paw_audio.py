@@ -110,14 +110,14 @@ def test_impact_rejects_unknown_terrain():
 
 
 def test_stream_is_continuous_deterministic_and_has_the_impacts():
-    events = [(8000, "concrete", 0.5), (30000, "gravel", 0.5)]
+    events = [(6000, "concrete", 0.5), (14500, "leaves", 0.5), (30000, "gravel", 0.5)]
     a = Stream(1, lambda until: [e for e in events if e[0] < until])
     blocks = np.concatenate([a.read(k * 512, 512) for k in range(90)])
     b = Stream(1, lambda until: [e for e in events if e[0] < until])
     whole = b.read(0, 90 * 512)
     tail_first = Stream(1, lambda until: [e for e in events if e[0] < until])
-    tail = tail_first.read(20000, 26080)
-    assert np.array_equal(blocks, whole) and np.array_equal(tail, whole[20000:])
+    tail = tail_first.read(15000, 31080)             # starts inside the impact at 14500
+    assert np.array_equal(blocks, whole) and np.array_equal(tail, whole[15000:])
     x = whole.astype(float)
     for onset, _, _ in events:
         assert x[onset:onset + 800].std() > 3 * x[onset - 1500:onset - 100].std()

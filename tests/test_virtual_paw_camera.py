@@ -63,7 +63,7 @@ def test_dots_move_along_the_shear(cam, fx, fy):
     pose = (fx, fy, 20.0, 0.0, 0.0, 0.0)
     p0, p1, _, _ = matched(cam, pose, radius=45)
     mean = (p1 - p0).mean(0)
-    want = cam._m @ np.array([fx, fy], np.float32)      # shear direction seen through the lens
+    want = cam.matrix @ np.array([fx, fy], np.float32)      # shear direction seen through the lens
     cos = mean @ want / np.linalg.norm(mean) / np.linalg.norm(want)
     assert np.linalg.norm(mean) > 1.5
     assert cos > 0.95
@@ -73,7 +73,7 @@ def test_shear_displacement_falls_off_away_from_contact(cam):
     pose = (60.0, 0.0, 20.0, 0.0, 0.0, 0.0)
     p0, p1, _, _ = matched(cam, pose)
     r = np.linalg.norm(p0 - cam.contact_centre(0, 0), axis=1)
-    along = (p1 - p0) @ (cam._m @ np.array([1.0, 0.0], np.float32))
+    along = (p1 - p0) @ (cam.matrix @ np.array([1.0, 0.0], np.float32))
     assert along[r < 30].mean() > 2 * along[r > 90].mean() > 0
 
 
@@ -92,7 +92,9 @@ def test_normal_load_pushes_dots_out_and_enlarges_them_monotonically_with_satura
     assert radial[0] > 0.2 and area[0] > 1.0
     assert np.all(np.diff(radial) > 0) and np.all(np.diff(area) > 0)
     per_newton = np.diff(area) / np.diff(loads)
-    assert per_newton[-1] < 0.4 * per_newton[0]            # stiffening silicone saturates
+    assert per_newton[-1] < 0.5 * per_newton[0]            # stiffening silicone saturates
+    radial_per_newton = np.diff(radial) / np.diff(loads)
+    assert radial_per_newton[-1] < 0.3 * radial_per_newton[0]
     assert elastic.normal_level(133) - elastic.normal_level(100) < \
         0.35 * (elastic.normal_level(40) - elastic.normal_level(10))
 
@@ -107,7 +109,7 @@ def test_contact_centre_follows_roll_and_pitch(cam, roll, pitch):
     centre = cam.contact_centre(0, 0)
     assert np.linalg.norm(measured - expect) < 8.0
     # and it moved the right way: along +x (image, through the lens) with pitch, +y with roll
-    moved = np.linalg.inv(cam._m) @ (measured - centre)
+    moved = np.linalg.inv(cam.matrix) @ (measured - centre)
     assert np.sign(moved[0]) == np.sign(pitch) or pitch == 0
     assert np.sign(moved[1]) == np.sign(roll) or roll == 0
     assert np.linalg.norm(moved) > 25

@@ -73,7 +73,7 @@ def test_yaw_turns_the_shear_seen_by_the_camera():
         f = to_paw_frame([50.0, 0.0, 30.0], 0.0, 0.0, yaw)
         moved, _ = cam.dots(*f, 0.0, 0.0, yaw)
         near = np.linalg.norm(rest - cam.contact_centre(0, 0), axis=1) < 30
-        d = np.linalg.inv(cam._m) @ (moved - rest)[near].mean(0)
+        d = np.linalg.inv(cam.matrix) @ (moved - rest)[near].mean(0)
         angles.append(np.degrees(np.arctan2(d[1], d[0])))
     assert abs(((angles[1] - angles[0]) + 180) % 360 - 180 + 90) < 8   # paw frame turns by -yaw
 

@@ -16,7 +16,6 @@ Checks (``docs/budget.md`` says what each figure covers and what it does not):
 """
 import argparse
 import json
-import os
 import re
 import subprocess
 import sys
@@ -348,8 +347,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     try:
         budget = measure(args.board, args.models, args.frames, args.leak_frames,
-                         tuple(args.profile or PROFILES),
-                         out=lambda *a, **k: print(*a, **k))
+                         tuple(args.profile or PROFILES))
     except deploy.DeployError as e:
         print("budget: error: %s" % e, file=sys.stderr)
         return 2

@@ -25,8 +25,11 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 TASKS = ("force", "terrain")
-#: Oldest firmware each profile supports (host_emulator/profiles.py, docs/deploy.md).
-MIN_FIRMWARE = (4, 4, 0)
+#: Firmware the two profiles cover, as [first, last] (host_emulator/profiles.py, docs/deploy.md):
+#: 4.4.0-4.4.2 (tf, regression takes array.array) and 4.5.6 up to 5.0 (ml; v5.0 drops
+#: ``load_to_fb``). 4.4.3-4.5.5 changed tf.regression's input type (openmv_api.md 4a).
+SUPPORTED = (((4, 4, 0), (4, 4, 2)), ((4, 5, 6), (4, 99, 99)))
+MIN_FIRMWARE = SUPPORTED[0][0]
 MPY_CROSS = [str(Path(sys.executable).parent / "mpy-cross")]
 
 
@@ -187,24 +190,29 @@ print(json.dumps(r))
 
 
 def check_device(dev, need_bytes):
-    """Raise DeployError unless the device runs OpenMV >= MIN_FIRMWARE with room for the files."""
+    """Raise DeployError unless the device runs a SUPPORTED OpenMV with room for the files."""
     info = dev.eval_json(PROBE)
     if info["impl"] != "micropython":
         raise DeployError("%s runs %s, not MicroPython" % (dev.port, info["impl"]))
     if info["omv"] is None:
         raise DeployError("%s runs MicroPython without the 'omv' module: not OpenMV firmware. "
-                          "Flash OpenMV %d.%d.%d or newer first (docs/deploy.md)"
-                          % ((dev.port,) + MIN_FIRMWARE))
+                          "Flash OpenMV 4.4.2 or 4.6.x first (docs/deploy.md)" % dev.port)
     version = tuple(info["omv"])
-    if version < MIN_FIRMWARE:
-        raise DeployError("%s runs OpenMV %s; the oldest supported is %s (profile 4.4). "
-                          "Update the firmware first (docs/deploy.md)"
-                          % (dev.port, ".".join(map(str, version)),
-                             ".".join(map(str, MIN_FIRMWARE))))
+    if not any(lo <= version <= hi for lo, hi in SUPPORTED):
+        older = version < MIN_FIRMWARE
+        why = "the oldest supported is %s" % _v(MIN_FIRMWARE) if older else \
+            "no profile covers it"
+        raise DeployError("%s runs OpenMV %s; %s. Supported: 4.4.0-4.4.2 and 4.5.6-4.x. Flash a "
+                          "supported firmware first (docs/deploy.md)"
+                          % (dev.port, _v(version), why))
     if info["free"] is not None and info["free"] < need_bytes:
         raise DeployError("the files need %d bytes but the device's flash has %d free; delete "
                           "old files from it" % (need_bytes, info["free"]))
     return info
+
+
+def _v(version):
+    return ".".join(map(str, version))
 
 
 def device_dirs(files):
@@ -215,7 +223,7 @@ def deploy(port, mpy=False, resume=False, board=None, models=None, out=print):
     """Deploy to ``port``; return ``{flash path: sha256}`` read back from the device."""
     if not port:
         raise DeployError("no port given: make deploy PORT=/dev/ttyACM0")
-    if not port.startswith("socket://") and not os.path.exists(port):
+    if port.startswith("/") and not os.path.exists(port):
         raise DeployError("%s does not exist: is the Nicla Vision plugged in (and is this the "
                           "right port? try 'python -m mpremote devs')" % port)
     dev = Device(port, resume=resume)
@@ -224,7 +232,7 @@ def deploy(port, mpy=False, resume=False, board=None, models=None, out=print):
         need = sum(Path(f).stat().st_size for _, f in files)
         info = check_device(dev, need)
         out("device: OpenMV %s on %s, %s bytes free; copying %d files (%d bytes)"
-            % (".".join(map(str, info["omv"])), port, info["free"], len(files), need))
+            % (_v(info["omv"]), port, info["free"], len(files), need))
         mkdirs = "import os\nfor d in %r:\n    try:\n        os.mkdir(d)\n    except OSError:\n" \
                  "        pass\n" % device_dirs(files)
         commands = [["exec", mkdirs], ["exec", _remove_twins(files, ".py" if mpy else ".mpy")]]
@@ -242,7 +250,8 @@ def deploy(port, mpy=False, resume=False, board=None, models=None, out=print):
 
 
 def _remove_twins(files, ext):
-    """Device code that removes /lib files whose other form (.py vs .mpy) would shadow ours."""
+    """Device code removing the other form (``ext``) of each /lib module we copy: a ``.py``
+    shadows a ``.mpy`` of the same name on import, and a stale ``.mpy`` misleads."""
     names = [p for p, _ in files if p.startswith("/lib/")]
     twins = [n.rsplit(".", 1)[0] + ext for n in names]
     return "import os\nfor p in %r:\n    try:\n        os.remove(p)\n    except OSError:\n" \

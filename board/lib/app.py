@@ -61,6 +61,7 @@ class App:
         self._period = 0
         self._last_frame = None
         self._waiting = False
+        self._woken = False
         self._camera_retry = None
         self._errors_seen = 0
         self._dropped_seen = 0
@@ -156,11 +157,22 @@ class App:
             self.status(now)
 
     def _snapshot(self):
-        if self.sensor is None or (self._camera_retry is not None and time.ticks_diff(
-                self._camera_retry, time.ticks_ms()) > 0):
-            time.sleep_ms(10)       # no camera: pace the loop for the audio work
-            return None
+        """The next frame, or None (no camera). While this waits, a completed terrain window
+        may be finished (``_waiting``): the loop is then outside any link write."""
         self._waiting = True
+        try:
+            if self._woken:             # a window completed while the loop was busy
+                self._woken = False
+                self._audio_work(finish=True)
+            if self.sensor is None or (self._camera_retry is not None and time.ticks_diff(
+                    self._camera_retry, time.ticks_ms()) > 0):
+                time.sleep_ms(10)       # no camera: pace the loop for the audio work
+                return None
+            return self._capture()
+        finally:
+            self._waiting = False
+
+    def _capture(self):
         try:
             img = self.sensor.snapshot()
         except RuntimeError as e:
@@ -169,8 +181,6 @@ class App:
             self._camera_retry = time.ticks_add(time.ticks_ms(), CAMERA_RETRY_MS)
             self._last_frame = None
             return None
-        finally:
-            self._waiting = False
         self._camera_retry = None
         now = time.ticks_us()
         if self.faults.bits & F.CAMERA:
@@ -186,9 +196,12 @@ class App:
         return img
 
     def _wake(self, _):
-        """Scheduled by the ring when a pending terrain window is complete."""
+        """Scheduled by the ring when a pending terrain window is complete: finish it now if
+        the loop is waiting for the camera, else just before the loop's next wait."""
         if self._waiting:
             self._audio_work(finish=True)
+        else:
+            self._woken = True
 
     def _audio_work(self, finish=False):
         ring, det = self.ring, self.detector

@@ -5,14 +5,16 @@
     link.force(time.ticks_us(), fx, fy, fz)
 
 Times: every ``t_us`` argument (and ``impact_t_us``, ``first_sample_t_us``) is a
-``time.ticks_us()`` reading. Those wrap (at 2**30 on the board); the link adds their
-``ticks_diff`` against the newest time it has sent to its own counter, the wire's monotonic
-32-bit microsecond count (wraps at 2**32, about 71.6 min), kept as two small ints. Earlier times (an impact onset) are fine as long as they lie
-within 2**29 us (about 9 min) of the newest one; a status message every second keeps that.
+``time.ticks_us()`` reading. Those wrap (at 2**30 on the board). The link adds their
+``ticks_diff`` against the newest time it has sent to its own counter: the wire's monotonic
+32-bit microsecond count (wraps at 2**32, about 71.6 min), kept as two small ints. Earlier
+times (an impact onset) are fine as long as they lie within 2**29 us (about 9 min) of the
+newest one; a status message every second keeps that.
 
 Buffers are made once: stream messages (force, terrain, status, hello) share one small
-buffer, frame and audio chunks a 4 kB one made on first use (collection mode only). Per
-message only two short-lived small objects remain (the CRC int and a memoryview slice).
+buffer, frame and audio chunks a 4 kB one made on first use (collection mode only). A force
+message allocates nothing but the CRC's int (a small big-int on a 32-bit port when the CRC is
+2**30 or more); the others also make two short-lived memoryview slices.
 
 ``port.write`` on USB_VCP is non-blocking and may take fewer bytes than offered
 (``ports/stm32/usb.c``, ``pyb_usb_vcp_write``: ``usbd_cdc_tx_flow`` with no timeout). Stream
@@ -48,6 +50,8 @@ class Link:
         self._hi = 0
         self._small = bytearray(_H + _SMALL_PAYLOAD + protocol.CRC_SIZE)
         self._small_mv = memoryview(self._small)
+        # force, the 43 Hz message, gets its own views: its CRC region and its whole frame
+        self._force_views = (self._small_mv[2:_H + 12], self._small_mv[:_H + 12 + 4])
         self._bulk = None
         self._bulk_mv = None
         self._rx = bytearray(_RX_SIZE)
@@ -58,7 +62,7 @@ class Link:
 
     def force(self, t_us, fx, fy, fz):
         struct.pack_into(protocol.FORCE_FMT, self._small, _H, fx, fy, fz)
-        self._send(protocol.FORCE, t_us, 12, self._small, self._small_mv, 0)
+        self._send(protocol.FORCE, t_us, 12, self._small, self._small_mv, 0, self._force_views)
 
     def terrain(self, t_us, impact_t_us, label_index, probs):
         b = self._small
@@ -206,13 +210,14 @@ class Link:
         self._small[o + 1:o + 1 + k] = raw
         return o + 1 + k
 
-    def _send(self, mtype, t_us, n, buf, mv, retries):
+    def _send(self, mtype, t_us, n, buf, mv, retries, views=None):
         self._stamp(t_us)
-        size = protocol.seal(buf, mv, mtype, self._seq, self._lo, self._hi, n)
+        crc_view = views[0] if views else mv[2:_H + n]
+        size = protocol.seal(buf, crc_view, mtype, self._seq, self._lo, self._hi, n)
         self._seq = (self._seq + 1) & 0xFFFF
         sent = 0
         while sent < size:
-            k = self._port.write(mv[sent:size])
+            k = self._port.write(views[1] if views and not sent else mv[sent:size])
             if k:
                 sent += k
             elif retries > 0:

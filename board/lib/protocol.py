@@ -90,14 +90,15 @@ AUDIO_SIZE = const(14)
 CHUNK_MAX = const(4080)     # data bytes per FRAME / AUDIO_CLIP chunk (payload <= MAX_PAYLOAD)
 
 
-def seal(buf, mv, mtype, seq, t_lo, t_hi, n):
+def seal(buf, crc_view, mtype, seq, t_lo, t_hi, n):
     """Frame the n payload bytes already at ``buf[HEADER_SIZE:]``; return the frame length.
 
-    ``mv`` is a memoryview of ``buf`` (kept by the caller so no view is made per call).
+    ``crc_view`` is ``memoryview(buf)[2:HEADER_SIZE + n]``, the bytes the CRC covers (made by
+    the caller, who can keep one for a fixed-size message and so allocate nothing here).
     """
     struct.pack_into(HEADER_FMT, buf, 0, SYNC0, SYNC1, VERSION, mtype, seq, t_lo, t_hi, n)
     end = HEADER_SIZE + n
-    struct.pack_into(CRC_FMT, buf, end, binascii.crc32(mv[2:end]))
+    struct.pack_into(CRC_FMT, buf, end, binascii.crc32(crc_view))
     return end + CRC_SIZE
 
 
@@ -109,5 +110,6 @@ def encode(mtype, seq, t_us, payload):
     buf = bytearray(n + OVERHEAD)
     buf[HEADER_SIZE:HEADER_SIZE + n] = payload
     t_us &= 0xFFFFFFFF
-    seal(buf, memoryview(buf), mtype, seq & 0xFFFF, t_us & 0xFFFF, t_us >> 16, n)
+    seal(buf, memoryview(buf)[2:HEADER_SIZE + n], mtype, seq & 0xFFFF, t_us & 0xFFFF,
+         t_us >> 16, n)
     return bytes(buf)

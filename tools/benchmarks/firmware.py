@@ -93,7 +93,7 @@ def main(minutes=10.0):
                                      stimulus="virtual:walk,seed=12")
         fig = emulate.score(result, rec)
         heap = [m.heap_free for m in rec.of("status")[3:]]
-        print("\nprofile %s, %.0f-minute virtual walk (%.0f s on this host)"
+        print("\nprofile %s, %g-minute virtual walk (%.0f s on this host)"
               % (profile, minutes, time.perf_counter() - wall))
         print("  frames captured %d, dropped %d (status: %d); audio callbacks dropped %d"
               % (fig["frames_captured"], fig["frames_dropped"],

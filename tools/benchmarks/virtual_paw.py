@@ -1,6 +1,7 @@
 """Virtual paw: rendering and synthesis speed on one core, and the default dataset's size.
 
-The dataset size and generation time are an estimate: a 500-frame, 5-clips-per-class sample is
+Rates are CPU time of this single-threaded process. The dataset size and generation time are an
+estimate: a 500-frame, 5-clips-per-class sample is
 generated into a temporary directory and extrapolated linearly to the default 18,000 frames and
 47 clips per terrain.
 """
@@ -44,9 +45,9 @@ def main():
     print("impact clip synthesis (1 s), one core:       %8.1f clips/s" % clips)
     print("stimulus audio stream, one core:             %8.0f x real time" % audio)
     with tempfile.TemporaryDirectory() as tmp:
-        t = time.perf_counter()
+        t = time.process_time()
         generate(tmp, SAMPLE_FRAMES, SAMPLE_CLIPS, progress=False)
-        took = time.perf_counter() - t
+        took = time.process_time() - t
         frames_b = _du(os.path.join(tmp, "frames")) + os.path.getsize(os.path.join(tmp, "frames.csv"))
         clips_b = _du(os.path.join(tmp, "clips")) + os.path.getsize(os.path.join(tmp, "clips.csv"))
     n_clips = SAMPLE_CLIPS * len(TERRAINS)
@@ -58,8 +59,8 @@ def main():
              n_clips, frames_b / SAMPLE_FRAMES / 1e3, clips_b / n_clips / 1e3))
     clip_s = n_clips / clips
     estimate = (took - clip_s) * scale_f + clip_s * scale_c
-    print("default dataset generation, one core:        %8.0f s  (estimate: the sample took "
-          "%.1f s wall, frames and clips extrapolated separately)" % (estimate, took))
+    print("default dataset generation, one core:        %8.0f s CPU  (estimate: the sample took "
+          "%.1f s, frames and clips extrapolated separately)" % (estimate, took))
 
 
 if __name__ == "__main__":

@@ -9,15 +9,23 @@ A reader thread drains the link as fast as it arrives (so a slow consumer never 
 port's buffer overflow) into two bounded queues: frames and audio chunks. A full queue drops its
 oldest entry and counts it (``dropped_frames``, ``dropped_audio``).
 
-Host times: ``tools.pawlink.connection.Connection`` maps each message's device time to host
-time with its online clock fit (``ClockMap``) on the wall clock ``time.time()``. The rig's other
-sources run on ``time.monotonic()``, so each message's time is moved onto the monotonic clock by
-the two clocks' current difference, read when the message is handed over: both tick at the same
-rate (short of an NTP slew), so the mapping keeps the fit's offset and drift.
+Host times: every source of the rig is stamped on ``time.monotonic()``. The stream fits its
+own ``tools.pawlink.clock.ClockMap`` (the link's minimum-delay fit of offset and drift) to each
+message's device time and its arrival on that clock, with short buckets (0.5 s, over a 60 s
+window) so the drift is fitted from many minima within the first seconds of a recording.
+(``Connection`` stamps ``msg.t_host`` with its own fit on ``time.time()``; it is not used.)
+
+Sync error (:meth:`PawStream.sync_error_us`): the fit sits on the lower envelope of the
+arrival times, so the fastest message of each second should arrive right on it. The 95th
+percentile, over the last 30 s, of how far each second's fastest arrival lies from the fit
+measures how well the fit follows the device clock (a noisy envelope, drift not yet tracked);
+the link's constant minimum latency (0.1-1 ms over USB) stays unobservable, as for any one-way
+method.
 
 Half frames (120x80, ``"collect": {"frame": "half"}``) are stored at the dataset's 240x160 by
 repeating each pixel 2x2; the manifest records it (``paw_frame``).
 """
+import collections
 import queue
 import threading
 import time
@@ -25,6 +33,7 @@ import time
 import numpy as np
 
 from tools.dataset import FRAME_SIZE
+from tools.pawlink.clock import ClockMap
 
 FULL = FRAME_SIZE                     # (240, 160)
 HALF = (FRAME_SIZE[0] // 2, FRAME_SIZE[1] // 2)
@@ -45,11 +54,6 @@ def frame_image(width, height, pixels):
                    % ((width, height) + FULL + HALF))
 
 
-def host_to_monotonic(t_host):
-    """A ``time.time()`` instant as ``time.monotonic()``, by the clocks' current difference."""
-    return t_host - (time.time() - time.monotonic())
-
-
 class PawStream:
     """Frames and audio chunks from a :class:`Connection`, on the monotonic clock."""
 
@@ -63,6 +67,11 @@ class PawStream:
         self.dropped_frames = 0
         self.dropped_audio = 0
         self.error = None
+        self.clock = ClockMap(bucket_s=0.5, buckets=120)
+        self._session = None
+        self._minima = collections.deque(maxlen=30)
+        self._bucket = None
+        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="paw-reader", daemon=True)
 
@@ -79,8 +88,21 @@ class PawStream:
         self.conn.close()
         self._thread.join(timeout=2)
 
-    def clock_jitter_us(self):
-        return self.conn.clock.jitter_us
+    def sync_error_us(self):
+        """95th percentile of |fastest arrival - fit| per second over the last 30 s (us)."""
+        with self._lock:
+            minima = list(self._minima) + ([self._bucket[1]] if self._bucket else [])
+        return float(np.percentile(np.abs(minima), 95)) * 1e6 if minima else 0.0
+
+    def _envelope(self, t_arrival, t_mapped):
+        second = int(t_arrival)
+        with self._lock:
+            if self._bucket is None or self._bucket[0] != second:
+                if self._bucket is not None:
+                    self._minima.append(self._bucket[1])
+                self._bucket = [second, t_arrival - t_mapped]
+            else:
+                self._bucket[1] = min(self._bucket[1], t_arrival - t_mapped)
 
     def link_stats(self):
         return self.conn.stats.as_dict()
@@ -106,10 +128,19 @@ class PawStream:
             for msg in self.conn.messages():
                 if self._stop.is_set():
                     break
+                if msg.t_device_us is None:
+                    continue
+                arrival = time.monotonic()
+                if msg.session != self._session:        # the paw restarted: a new clock
+                    self._session = msg.session
+                    self.clock.reset()
+                self.clock.update(msg.t_device_us, arrival)
+                t_host = self.clock.to_host(msg.t_device_us)
+                self._envelope(arrival, t_host)
                 if msg.kind == "frame":
                     self.received_frames += 1
                     self.frame_size = (msg.width, msg.height)
-                    item = (host_to_monotonic(msg.t_host), msg.t_device_us, msg.index,
+                    item = (t_host, msg.t_device_us, msg.index,
                             frame_image(msg.width, msg.height, msg.pixels))
                     self._put(self._frames, item, "dropped_frames")
                 elif msg.kind == "audio_clip":

@@ -13,12 +13,15 @@ For each paw frame: the force is linearly interpolated to the frame's host time;
 interpolated between the two pose images around it (a linear blend of the matrices projected
 back onto a rotation, as good as a slerp for the few degrees between two pose images), or
 taken from the nearest within ``pose_tolerance_s``; the force is rotated into the paw frame and
-the row written through ``tools.dataset.DatasetWriter``. Everything is flushed every second, so
+the row written through ``tools.dataset.DatasetWriter``. Frames of the first ``settle_s`` (while
+the link's clock fit has seen too little to be trusted) are skipped, and so is a frame whose
+mapped time does not come after the previous row's (the fit stepped back), both counted. Everything is flushed every second, so
 a crash or an unplugged cable loses at most the last second. ``rig.csv`` beside the dataset
 keeps each row's paw frame index, device time and the gaps it was interpolated over.
 
-Error estimates (the summary): ``sync_error_us`` adds in quadrature the link clock fit's jitter
-and half the force sample gap (95th percentiles); ``pose_error_deg`` is the 95th percentile of
+Error estimates (the summary): ``sync_error_us`` adds in quadrature the link clock fit's error
+(``clock_error()``, e.g. ``PawStream.sync_error_us``) and half the force sample gap (95th
+percentile); ``pose_error_deg`` is the 95th percentile of
 how far each pose image's rotation lies from the interpolation of its two neighbours, which
 bounds the detection noise plus the interpolation error over twice the real gap.
 """
@@ -59,6 +62,8 @@ class Counters:
     def __init__(self):
         self.frames_in = 0
         self.written = 0
+        self.settling = 0
+        self.clock_steps = 0
         self.paused = 0
         self.no_pose = 0
         self.no_force = 0
@@ -77,16 +82,18 @@ class Recorder:
     ``frames`` yields ``(t_host, index, gray (160, 240)[, t_device_us])`` or None while idle.
     """
 
-    def __init__(self, writer, frames, sensor, camera, pose, clock_jitter=lambda: 0.0,
-                 pose_tolerance_s=0.1, wait_s=0.5, monotonic=time.monotonic):
+    def __init__(self, writer, frames, sensor, camera, pose, clock_error=lambda: 0.0,
+                 pose_tolerance_s=0.1, wait_s=0.5, settle_s=2.0, monotonic=time.monotonic):
         self.writer = writer
         self.frames = frames
         self.sensor = sensor
         self.camera = camera
         self.pose = pose
-        self.clock_jitter = clock_jitter
+        self.clock_error = clock_error
         self.pose_tolerance = pose_tolerance_s
         self.wait = wait_s
+        self.settle = settle_s
+        self._last_t = -np.inf
         self.monotonic = monotonic
         self.force = RollingSeries(7)       # 6 wrench values + saturation flag
         self.rotation = RollingSeries(9)
@@ -178,6 +185,9 @@ class Recorder:
 
     def _row(self, t_host, index, gray, t_device_us):
         c = self.counters
+        if t_host <= self._last_t:          # the clock fit moved back: keep t_us increasing
+            c.clock_steps += 1
+            return
         wrench, gap = self._force_at(t_host)
         if wrench is None:
             c.no_force += 1
@@ -197,6 +207,7 @@ class Recorder:
         self._rig.writerow([name, index, "" if t_device_us is None else int(t_device_us),
                             int(saturated), "%.3f" % (gap * 1e3), "%.3f" % (pose_gap * 1e3)])
         c.written += 1
+        self._last_t = t_host
         self.last_force = f
         for k, v in zip(PUBLISHED_RANGES, (f[0], f[1], f[2], roll, pitch, yaw)):
             lo, hi = self.ranges[k]
@@ -228,6 +239,7 @@ class Recorder:
         for th in self._threads:
             th.start()
         start = last_flush = self.monotonic()
+        settled = None
         try:
             for item in self.frames:
                 if self._stop.is_set():
@@ -235,7 +247,10 @@ class Recorder:
                 if item is not None:
                     t_host, index, gray = item[:3]
                     self.counters.frames_in += 1
-                    if self.paused.is_set():
+                    settled = settled or self.monotonic() + self.settle
+                    if self.monotonic() < settled:
+                        self.counters.settling += 1
+                    elif self.paused.is_set():
                         self.counters.paused += 1
                     else:
                         written = self.counters.written
@@ -265,10 +280,10 @@ class Recorder:
     # -- figures ----------------------------------------------------------------------------
 
     def sync_error_us(self):
-        """Timing error of a row: clock-fit jitter and half the force gap, in quadrature."""
+        """Timing error of a row: the clock fit's error and half the force gap, in quadrature."""
         c = self.counters
         gap = np.percentile(c.force_gap_s, 95) / 2 if c.force_gap_s else 0.0
-        return float(np.hypot(self.clock_jitter(), gap * 1e6))
+        return float(np.hypot(self.clock_error(), gap * 1e6))
 
     def pose_error_deg(self):
         c = self.counters
@@ -283,6 +298,7 @@ class Recorder:
             coverage[k] = {"recorded": [float(v) for v in got], "published": [lo, hi],
                            "covered": span / (hi - lo)}
         return {"frames_in": c.frames_in, "written": c.written, "paused": c.paused,
+                "settling": c.settling, "clock_steps": c.clock_steps,
                 "dropped_no_pose": c.no_pose, "dropped_no_force": c.no_force,
                 "saturated": c.saturated, "ft_samples": c.ft_samples,
                 "pose_images": c.pose_images,

@@ -107,7 +107,7 @@ def record_force(paw, sensor, camera, pose, out, frames=None, seconds=None, mani
     plus the link's figures."""
     extra = {"source": "rig", "provenance": dict(manifest or {}, paw=paw.source)}
     writer = DatasetWriter(out, manifest_extra=extra)
-    rec = Recorder(writer, paw.frames(), sensor, camera, pose, clock_jitter=paw.clock_jitter_us,
+    rec = Recorder(writer, paw.frames(), sensor, camera, pose, clock_error=paw.sync_error_us,
                    pose_tolerance_s=pose_tolerance_s)
     bar = tqdm(total=frames, desc="rows", unit="row", disable=not progress, dynamic_ncols=True)
     rates = Rates()
@@ -126,9 +126,13 @@ def record_force(paw, sensor, camera, pose, out, frames=None, seconds=None, mani
         bar.close()
         if keys:
             keys.close()
+        if paw.frame_size:
+            extra["provenance"]["paw_frame"] = "%dx%d" % paw.frame_size
         writer.close()
     summary["link"] = dict(paw.link_stats(), queue_dropped=paw.dropped_frames,
-                           frame_size=paw.frame_size, clock_jitter_us=paw.clock_jitter_us())
+                           frame_size=paw.frame_size, clock_fit_error_us=paw.sync_error_us(),
+                           clock_jitter_us=paw.clock.jitter_us,
+                           clock_drift_ppm=paw.clock.drift_ppm)
     return summary
 
 
@@ -136,8 +140,9 @@ def record_strikes(paw, terrain, out, strikes=None, seconds=None, request_every_
                    progress=True, segmenter=None):
     """Record labelled impact clips of ``terrain`` into the dataset directory ``out``.
 
-    The paw streams audio (``"audio": "stream"``) or answers requests (``"request"``, the
-    default: a clip is asked for every ``request_every_s``, overlapping the previous one)."""
+    The paw streams audio (``"audio": "stream"``; pass ``request_every_s=None``) or answers
+    requests (``"request"``, the default: a clip is asked for every ``request_every_s``,
+    overlapping the previous one)."""
     seg = segmenter or StrikeSegmenter()
     writer = DatasetWriter(out, manifest_extra={"source": "rig",
                                                 "provenance": {"paw": paw.source,
@@ -152,7 +157,7 @@ def record_strikes(paw, terrain, out, strikes=None, seconds=None, request_every_
     try:
         for item in paw.audio(timeout=0.05):
             now = time.monotonic()
-            if now - last_req >= request_every_s:
+            if request_every_s and now - last_req >= request_every_s:
                 paw.request_clip()
                 last_req = now
             if item is not None:

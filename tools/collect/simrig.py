@@ -79,7 +79,7 @@ class MarkerScene:
     """Two markers (platform, paw) in front of a pinhole camera (OpenCV conventions)."""
 
     def __init__(self, paw_id=1, platform_id=0, marker_length=0.05, size=(1280, 960), focal=1200.0,
-                 dictionary=cv2.aruco.DICT_5X5_100, marker_px=200):
+                 dictionary=cv2.aruco.DICT_5X5_100, marker_px=200, tilt=(15.0, 5.0)):
         self.size = size
         self.K = np.array([[focal, 0, size[0] / 2.0], [0, focal, size[1] / 2.0], [0, 0, 1.0]])
         self.dist = np.zeros(5)
@@ -91,8 +91,11 @@ class MarkerScene:
             img = cv2.aruco.generateImageMarker(d, i, marker_px, borderBits=1)
             self.images[i] = cv2.copyMakeBorder(img, 40, 40, 40, 40, cv2.BORDER_CONSTANT, value=255)
         self.marker_px = marker_px
-        # The platform faces the camera, tilted a little; the paw sits beside it.
-        self.R_cam_platform = Rotation.from_euler("xyz", [180 + 15, 5, 0], degrees=True).as_matrix()
+        # The camera sees the platform obliquely (``tilt``: degrees about its x and y axes), as a
+        # rig should mount it: a marker seen head-on has an ambiguous tilt (IPPE's two
+        # solutions), which costs degrees. The paw sits beside the platform marker.
+        self.R_cam_platform = Rotation.from_euler("xyz", [180 + tilt[0], tilt[1], 0],
+                                                  degrees=True).as_matrix()
         self.t_platform = np.array([-0.05, 0.0, 0.35])
         self.t_paw = np.array([0.05, 0.0, 0.35])
 
@@ -116,7 +119,10 @@ class MarkerScene:
         self._warp(canvas, platform, self.R_cam_platform, self.t_platform)
         self._warp(canvas, paw, self.R_cam_platform @ R_rel, self.t_paw)
         canvas = cv2.GaussianBlur(canvas, (3, 3), 0)
-        if noise:
+        if noise:                           # OpenCV's generator: 3x faster than numpy's here
             rng = rng or np.random.default_rng(0)
-            canvas = np.clip(canvas + rng.normal(0, noise, canvas.shape), 0, 255).astype(np.uint8)
+            cv2.setRNGSeed(int(rng.integers(2 ** 31)))
+            grain = np.empty(canvas.shape, np.int16)
+            cv2.randn(grain, 0.0, float(noise))
+            canvas = cv2.add(canvas, grain, dtype=cv2.CV_8U)
         return canvas

@@ -145,8 +145,7 @@ class Connection:
     def _read(self):
         try:
             data = self._port.read(self.read_size)
-        except (serial.SerialException, OSError, TypeError, AttributeError):
-            # pyserial raises SerialException on EIO; a port closed under it gives TypeError
+        except (serial.SerialException, OSError):     # EIO, or the device node is gone
             if not self.reconnect or self._closed:
                 raise
             self._reopen()

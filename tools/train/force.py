@@ -151,15 +151,53 @@ class _Progress:
         return Bar()
 
 
-def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=2e-3, patience=15, desc="force"):
+def recalibrate_bn(model, x):
+    """Set every batch-norm layer's moving mean/variance to the statistics of ``x`` (one
+    forward pass in training mode with momentum 0, layer by layer as training sees them).
+
+    Needed here: the first Dense sums 1,350 pixels that are all positive, so its outputs have a
+    large mean and a small spread; the exponential moving averages lag the weights by enough to
+    double the inference-mode error (measured on the virtual paw: 0.09 vs 0.034 normalised MAE
+    on the training frames). Exact statistics remove that gap."""
+    keras = _keras()
+    layers = [l for l in model.layers if isinstance(l, keras.layers.BatchNormalization)]
+    if not layers:
+        return
+    saved = [l.momentum for l in layers]
+    for l in layers:
+        l.momentum = 0.0
+    model(x, training=True)
+    for l, m in zip(layers, saved):
+        l.momentum = m
+
+
+class _Recalibrate:
+    """Keras callback: :func:`recalibrate_bn` on a fixed training sample before each
+    validation pass, so early stopping judges the model that will be exported."""
+
+    def __new__(cls, sample):
+        keras = _keras()
+
+        class Recal(keras.callbacks.Callback):
+            def on_test_begin(self, logs=None):
+                recalibrate_bn(self.model, sample)
+
+        return Recal()
+
+
+def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=1e-3, patience=15, desc="force"):
     """Train ``model`` on normalised labels with MAE loss and Adam; returns the Keras history.
 
-    Early stopping on validation MAE with the best weights restored."""
+    Batch-norm statistics are recalibrated on (up to) 4,096 training samples before every
+    validation pass; early stopping on validation MAE restores the best weights (with their
+    statistics)."""
     keras = _keras()
     model.compile(optimizer=keras.optimizers.Adam(lr), loss="mae", steps_per_execution=32)
     stop = keras.callbacks.EarlyStopping(patience=patience, restore_best_weights=True)
+    sample = x[np.linspace(0, len(x) - 1, min(len(x), 4096)).astype(int)]
     return model.fit(x, y, validation_data=(x_val, y_val), epochs=epochs, batch_size=batch,
-                     shuffle=True, verbose=0, callbacks=[stop, _Progress(epochs, desc)])
+                     shuffle=True, verbose=0,
+                     callbacks=[_Recalibrate(sample), stop, _Progress(epochs, desc)])
 
 
 def predict(model, x):

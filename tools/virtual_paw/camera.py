@@ -12,7 +12,7 @@ Image formation, for one unit (:class:`tools.virtual_paw.unit.Unit`):
 5. Light: two side LEDs with inverse-square falloff and the unit's asymmetry, lens vignetting
    (cos^4) and the sensor's fixed-pattern gain, precomputed; per frame an exposure gain.
 6. Noise: shot + read noise, ``sigma = sqrt(1.0 + 0.04 I)`` DN, drawn from a per-unit pool of
-   normal deviates at a random offset (one slice per frame, so rendering stays ~1 ms).
+   normal deviates at a random offset (one slice per frame, so a frame stays well under 1 ms).
 7. Quantisation to uint8 with clipping (over-exposure saturates at 255).
 
 Without ``rng`` a frame has no noise and unit exposure: ``render(0, 0, 0)`` is the rest pattern.
@@ -31,14 +31,18 @@ R_MIN, R_STEP = 1.0, 0.125      # dot radius bank (px)
 
 
 class Camera:
-    """Renders frames of one unit. ``unit`` is a :class:`Unit` or its seed."""
+    """Renders frames of one unit. ``unit`` is a :class:`Unit` or its seed.
+
+    ``matrix`` (2x2) is the linear part of the sole -> image mapping (rotation and scale), so a
+    shear direction q in the paw frame appears along ``matrix @ q`` in the image.
+    """
 
     def __init__(self, unit=0):
         self.unit = unit if isinstance(unit, Unit) else Unit(unit)
         u = self.unit
         rng = np.random.default_rng(u.pattern_seed)
         th = np.radians(u.camera_rotation)
-        self._m = (u.camera_scale * np.array([[np.cos(th), -np.sin(th)],
+        self.matrix = (u.camera_scale * np.array([[np.cos(th), -np.sin(th)],
                                               [np.sin(th), np.cos(th)]])).astype(np.float32)
         self._t = (np.array([WIDTH / 2.0, HEIGHT / 2.0]) + u.camera_offset).astype(np.float32)
         self.rest = self._lattice(rng)
@@ -100,7 +104,7 @@ class Camera:
 
     def to_image(self, points):
         """Map sole points (n, 2) to image pixels (x = column, y = row)."""
-        return points @ self._m.T + self._t
+        return points @ self.matrix.T + self._t
 
     def contact_centre(self, roll, pitch):
         """Image position (x, y) of the contact centre for roll and pitch in degrees."""

@@ -37,6 +37,11 @@ def _t(n):
     return np.arange(n) / SAMPLE_RATE
 
 
+def _norm(x):
+    """Scale to peak 1."""
+    return x / (np.abs(x).max() + 1e-12)
+
+
 def _lowpass(x, cutoff, order=2):
     sos = signal.butter(order, min(cutoff, 7900.0), fs=SAMPLE_RATE, output="sos")
     return signal.sosfilt(sos, x)
@@ -88,7 +93,7 @@ def _thump(rng, n, f_range, tau_range):
 def _gravel(rng, n):
     x = _grains(rng, n, rng.integers(60, 200), rng.uniform(0.02, 0.07), (2000.0, 6000.0),
                 (0.0003, 0.001))
-    return x / (np.abs(x).max() + 1e-9) + rng.uniform(0.2, 0.6) * _thump(
+    return _norm(x) + rng.uniform(0.2, 0.6) * _thump(
         rng, n, (80.0, 200.0), (0.01, 0.03))
 
 
@@ -97,14 +102,14 @@ def _leaves(rng, n):
                 (0.00015, 0.0004))
     rustle = _highpass(rng.normal(0, 1, n), rng.uniform(1500.0, 3500.0)) * _envelope(
         n, 0.005, rng.uniform(0.03, 0.1))
-    return x / (np.abs(x).max() + 1e-9) + rng.uniform(0.1, 0.4) * rustle
+    return _norm(x) + rng.uniform(0.1, 0.4) * rustle
 
 
 def _snow(rng, n):
     x = _grains(rng, n, rng.integers(300, 700), rng.uniform(0.05, 0.12), (900.0, 3000.0),
                 (0.0004, 0.0012))
     x = _lowpass(x, rng.uniform(2500.0, 4500.0))
-    return x / (np.abs(x).max() + 1e-9) + rng.uniform(0.2, 0.5) * _thump(
+    return _norm(x) + rng.uniform(0.2, 0.5) * _thump(
         rng, n, (60.0, 150.0), (0.015, 0.04))
 
 
@@ -116,13 +121,13 @@ def _burst(rng, n, cutoff_range, decay_range):
 def _sand(rng, n):
     x = _burst(rng, n, (250.0, 900.0), (0.012, 0.035))
     hiss = _highpass(rng.normal(0, 1, n), 2000.0) * _envelope(n, 0.002, 0.02)
-    return x / (np.abs(x).max() + 1e-9) + rng.uniform(0.02, 0.12) * hiss
+    return _norm(x) + rng.uniform(0.02, 0.12) * hiss
 
 
 def _grass(rng, n):
     x = _burst(rng, n, (1000.0, 2600.0), (0.02, 0.06))
     rustle = _highpass(rng.normal(0, 1, n), 3000.0) * _envelope(n, 0.01, 0.05)
-    return x / (np.abs(x).max() + 1e-9) + rng.uniform(0.05, 0.25) * rustle
+    return _norm(x) + rng.uniform(0.05, 0.25) * rustle
 
 
 _SYNTH = {"gravel": _gravel, "concrete": _concrete, "leaves": _leaves, "snow": _snow,
@@ -134,9 +139,9 @@ def _body(rng, x):
     (300-2500 Hz, decay 2-8 ms) mixed with the direct path, and a random strike tilt."""
     k = _t(160)
     res = np.exp(-k / rng.uniform(0.002, 0.008)) * np.sin(2 * np.pi * rng.uniform(300.0, 2500.0) * k)
-    y = x / (np.abs(x).max() + 1e-12)
+    y = _norm(x)
     wet = signal.oaconvolve(y, res)[:len(y)]
-    y = y + rng.uniform(0.0, 0.8) * wet / (np.abs(wet).max() + 1e-12)
+    y = y + rng.uniform(0.0, 0.8) * _norm(wet)
     tilt = rng.uniform(-0.6, 0.6)
     return y + tilt * np.diff(y, prepend=0.0)
 
@@ -147,7 +152,7 @@ def impact_wave(terrain, rng, strength=1.0):
         raise ValueError("unknown terrain %r (expected one of %s)" % (terrain, ", ".join(TERRAINS)))
     x = _body(rng, _SYNTH[terrain](rng, IMPACT_SAMPLES))
     x[:8] *= np.linspace(0.0, 1.0, 8)              # onset without a step at sample 0
-    return x * (strength / (np.abs(x).max() + 1e-12))
+    return strength * _norm(x)
 
 
 def draw_strength(rng):

@@ -55,7 +55,7 @@ def preview(out, unit=0, seed=0):
             moved, _ = cam.dots(*pose)
             d = moved - rest
             ax.quiver(rest[:, 0], rest[:, 1], d[:, 0], d[:, 1], color="tab:cyan", angles="xy",
-                      scale_units="xy", scale=1.0 / ARROW_GAIN, width=0.004)
+                      scale_units="xy", scale=1.0 / ARROW_GAIN, width=0.003, alpha=0.7)
             cx, cy = cam.contact_centre(pose[3], pose[4])
             ax.plot([cx], [cy], "+", color="tab:red", ms=10, mew=1.5)
         ax.set_xlim(-0.5, 239.5)

@@ -1,0 +1,253 @@
+"""The simulated rig end to end (issue 7, item 7).
+
+The paw is the real firmware in collection mode on the emulator, seen through its pty
+(``python -m host_emulator run board/main.py --pty --stimulus virtual:walk``); a Net F/T box on
+loopback UDP and a rendered ArUco pose camera are driven by the same virtual walk's ground truth.
+The recording goes through the real code paths (Connection -> PawStream, NetFT, MarkerPose,
+Recorder, DatasetWriter; StrikeSegmenter for the audio) and is checked against the emulator's
+own truth file (``--truth``).
+
+Clocks: with ``--pty`` the emulator paces device time to the wall clock from the moment it prints
+``PTY /dev/pts/N`` (device time 0 is within ~0.5 ms after that line). The simulators map host
+time to device time from that instant, independently of the recorder's clock fit of the link,
+so the test measures the recorder's synchronisation instead of assuming it.
+"""
+import csv
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from host_emulator import runner
+from tools import dataset, features
+from tools.collect.ftsensor import NetFT
+from tools.collect.paw import PawStream
+from tools.collect.pose import MarkerPose
+from tools.collect.session import record_force, record_strikes
+from tools.collect.simrig import MarkerScene, NetFTSimulator
+from tools.pawlink.connection import Connection
+from tools.virtual_paw.stimulus import make
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED, TERRAIN = 5, "gravel"
+DEVICE_S = 16.0
+ROWS = 300
+FRAME = "half"     # full frames come in 38.5 kB bursts, beyond what the emulator's pty buffers
+
+
+def _rotation(roll, pitch, yaw):
+    return Rotation.from_euler("ZYX", np.column_stack([yaw, pitch, roll]), degrees=True)
+
+
+def scene():
+    """A VGA pose camera seeing the markers obliquely (35 deg), as docs/collect.md advises."""
+    return MarkerScene(size=(640, 480), focal=1000.0, tilt=(35.0, 10.0))
+
+
+class SimRig:
+    """Net F/T and pose camera showing the virtual walk at device time (t_host - t0)."""
+
+    def __init__(self, walk, t0):
+        self.walk, self.t0 = walk, t0
+        t_us = np.arange(0.0, (DEVICE_S + 2) * 1e6, 1000.0)
+        truth, _ = walk.gait.pose(t_us)
+        f_world = _rotation(truth[:, 3], truth[:, 4], truth[:, 5]).apply(truth[:, :3])
+        self.table_t = t0 + t_us / 1e6
+        self.table_f = f_world
+        self.scene = scene()
+        self.rng = np.random.default_rng(1)
+        self.shown = []                     # truth (roll, pitch, yaw) of each image
+
+    def wrench_at(self, t_host):
+        f = [np.interp(t_host, self.table_t, self.table_f[:, k]) for k in range(3)]
+        return np.array(f + [0.0, 0.0, 0.0])
+
+    def camera(self):
+        """A 30 FPS camera: one image per 1/30 s, stamped when taken."""
+        self.next_t = max(getattr(self, "next_t", 0.0), time.monotonic() - 1 / 30) + 1 / 30
+        time.sleep(max(0.0, self.next_t - time.monotonic()))
+        t = time.monotonic()
+        row, _ = self.walk.gait.pose(max(0.0, (t - self.t0) * 1e6))
+        roll, pitch, yaw = row[3:]
+        self.shown.append((roll, pitch, yaw))
+        return t, self.scene.render(roll, pitch, yaw, rng=self.rng)
+
+
+def _start_emulator(tmp_path):
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    runner.stage_flash(str(flash))
+    (flash / "config.json").write_text(json.dumps(
+        {"mode": "collect", "collect": {"frame": FRAME, "audio": "stream"}}))
+    truth = tmp_path / "truth.csv"
+    cmd = [sys.executable, "-m", "host_emulator", "run", str(flash / "main.py"), "--flash",
+           str(flash), "--pty", "--stimulus", "virtual:walk,seed=%d,terrain=%s" % (SEED, TERRAIN),
+           "--seconds", str(DEVICE_S), "--truth", str(truth)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    for line in proc.stderr:
+        if line.startswith("PTY "):
+            t0 = time.monotonic()
+            break
+    else:
+        pytest.fail("the emulator did not print its PTY line: %s" % proc.stderr.read())
+    tail = []
+    threading.Thread(target=lambda: tail.extend(proc.stderr), daemon=True).start()
+    return proc, line.split()[1], t0, truth, tail
+
+
+def _read_truth(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["t_us"]) for r in rows])
+    v = np.array([[float(r[k]) for k in ("fx", "fy", "fz", "roll", "pitch", "yaw")] for r in rows])
+    impacts = [float(r["t_us"]) for r in rows if r["impact"] == "1"]
+    return t, v, impacts
+
+
+def record(tmp):
+    """One simulated-rig session in directory ``tmp``: what the tests check."""
+    walk = make(seed=SEED, terrain=TERRAIN)
+    proc, pty, t0, truth_path, tail = _start_emulator(tmp)
+    sim_rig = SimRig(walk, t0)
+    sim = NetFTSimulator(sim_rig.wrench_at, rate=1000.0)
+    sensor = NetFT(*sim.address)
+    pose = MarkerPose(sim_rig.scene.K, sim_rig.scene.dist, paw_id=1, platform_id=0,
+                      marker_length=sim_rig.scene.length)
+    paw = PawStream(Connection(pty, reconnect=False, hello_timeout=10.0)).start()
+    audio = {}
+    strikes = threading.Thread(target=lambda: audio.update(record_strikes(
+        paw, TERRAIN, tmp / "clips", seconds=DEVICE_S - 2, request_every_s=None,
+        progress=False)), daemon=True)
+    try:
+        sensor.start()
+        strikes.start()
+        summary = record_force(paw, sensor, sim_rig.camera, pose, tmp / "force", frames=ROWS,
+                               progress=False, manifest={"rig": "simulated"})
+        strikes.join(timeout=DEVICE_S)
+    finally:
+        sensor.close()
+        sim.close()
+    proc.wait(timeout=DEVICE_S + 30)
+    paw.stop()
+    assert proc.returncode == 0, "".join(tail)
+    return {"summary": summary, "audio": audio, "t0": t0, "truth": _read_truth(truth_path),
+            "dir": tmp, "shown": sim_rig.shown, "walk": walk}
+
+
+@pytest.fixture(scope="module")
+def rig_run(tmp_path_factory):
+    return record(tmp_path_factory.mktemp("rig"))
+
+
+def _rig_rows(directory):
+    with open(directory / "rig.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def _joined(run):
+    """Recorded rows joined to the emulator's truth rows by the frame's device time."""
+    data = dataset.load(run["dir"] / "force")
+    rig = _rig_rows(run["dir"] / "force")
+    t_truth, v_truth, _ = run["truth"]
+    t_dev = np.array([float(r["t_device_us"]) for r in rig])
+    j = np.clip(np.searchsorted(t_truth, t_dev), 1, len(t_truth) - 1)
+    j = np.where(np.abs(t_truth[j - 1] - t_dev) < np.abs(t_truth[j] - t_dev), j - 1, j)
+    assert np.max(np.abs(t_truth[j] - t_dev)) < 1000, "a recorded frame has no truth row"
+    rec = np.column_stack([data.frames[k] for k in ("fx", "fy", "fz", "roll", "pitch", "yaw")])
+    return data, rig, t_dev, rec, v_truth[j], j
+
+
+def test_the_rig_records_the_requested_rows_and_counts_every_drop(rig_run):
+    s = rig_run["summary"]
+    assert s["written"] == ROWS
+    assert s["frames_in"] == sum(s[k] for k in ("written", "dropped_no_pose", "dropped_no_force",
+                                                "paused", "settling", "clock_steps"))
+    assert s["link"]["frame_size"] == (120, 80)
+    assert s["ft_samples"] > 900 * ROWS / 43       # ~1 kHz for the whole recording
+    assert s["pose_images"] >= s["pose_without_both_markers"] >= 0
+
+
+def test_the_frame_times_from_the_link_clock_fit_match_the_emulator_clock(rig_run):
+    """Host time the recorder gave each frame vs t0 + device time: the true sync error."""
+    data, _, t_dev, _, _, _ = _joined(rig_run)
+    t_rec = data.frames["t_us"] / 1e6
+    error_ms = (t_rec - (rig_run["t0"] + t_dev / 1e6)) * 1e3
+    reported_ms = rig_run["summary"]["sync_error_us"] / 1e3
+    # the emulator's start is known to ~0.5 ms; the fit lands on the link's minimum delay
+    assert np.percentile(np.abs(error_ms), 95) <= reported_ms + 2.0, (error_ms.min(), error_ms.max())
+
+
+def test_pose_error_on_the_rendered_markers_is_at_most_one_degree(rig_run):
+    """Pose images like the recording's, against the truth they were rendered from."""
+    sc = scene()
+    pose = MarkerPose(sc.K, sc.dist, paw_id=1, platform_id=0, marker_length=sc.length)
+    shown = np.array(rig_run["shown"][::max(1, len(rig_run["shown"]) // 30)])
+    rng = np.random.default_rng(2)
+    R = [pose.relative(sc.render(*angles, rng=rng)) for angles in shown]
+    err = np.degrees((Rotation.from_matrix(np.array(R)) * _rotation(*shown.T).inv()).magnitude())
+    assert pose.dropped == 0 and np.max(err) <= 1.0, np.max(err)
+
+
+def _rates(run, j):
+    """Truth rates of change at the joined rows: force (N/s) and rotation (deg/s)."""
+    t_truth, v_truth, _ = run["truth"]
+    t = t_truth / 1e6
+    force = np.linalg.norm(np.gradient(v_truth[:, :3], t, axis=0), axis=1)
+    R = _rotation(*v_truth[:, 3:].T)
+    step = np.degrees((R[1:] * R[:-1].inv()).magnitude()) / np.diff(t)
+    turn = np.maximum(np.r_[step[:1], step], np.r_[step, step[-1:]])
+    return force[j], turn[j]
+
+
+def test_recorded_angles_match_the_truth_within_the_reported_errors(rig_run):
+    s = rig_run["summary"]
+    _, _, _, rec, truth, j = _joined(rig_run)
+    _, turn = _rates(rig_run, j)
+    err = np.degrees((_rotation(*rec[:, 3:].T) * _rotation(*truth[:, 3:].T).inv()).magnitude())
+    sync_s = s["sync_error_us"] / 1e6 + 1e-3                         # + the t0 uncertainty
+    bound = max(s["pose_error_deg"], 1.0) + turn * sync_s
+    assert np.mean(err <= bound) >= 0.95, (np.percentile(err, [50, 95]), s["pose_error_deg"])
+    assert np.median(err) <= 1.0
+
+
+def test_recorded_forces_in_the_paw_frame_match_the_truth_within_the_reported_errors(rig_run):
+    s = rig_run["summary"]
+    _, _, t_dev, rec, truth, j = _joined(rig_run)
+    rate, _ = _rates(rig_run, j)
+    sync_s = s["sync_error_us"] / 1e6 + 1e-3                         # + the t0 uncertainty
+    bound = (rate * sync_s
+             + np.linalg.norm(truth[:, :3], axis=1) * np.radians(max(s["pose_error_deg"], 1.0))
+             + 0.1)
+    err = np.linalg.norm(rec[:, :3] - truth[:, :3], axis=1)
+    assert np.mean(err <= bound) >= 0.95, (np.percentile(err, [50, 95]), np.percentile(bound, 50))
+    assert np.median(err) < 3.0                                      # N, over 2..133 N forces
+    assert np.ptp(truth[:, 2]) > 50                                  # the walk really loaded it
+
+
+def test_the_recording_loads_as_a_dataset_and_feeds_the_training_features(rig_run):
+    data = dataset.load(rig_run["dir"] / "force")
+    assert len(data) == ROWS and data.manifest["source"] == "rig"
+    x = features.image_inputs(data.read_frames(), progress=False)
+    assert x.shape == (ROWS, 30, 45, 1) and 0.0 <= x.min() < x.max() <= 1.0
+
+
+def test_strikes_are_segmented_by_the_firmware_detector_into_labelled_clips(rig_run):
+    audio = rig_run["audio"]
+    clips = dataset.load(rig_run["dir"] / "clips")
+    assert audio["clips"] == len(clips.clips) >= 5 and audio["gaps"] == 0
+    assert all(c["terrain"] == TERRAIN for c in clips.clips)
+    truth_impacts = [t for t, _ in rig_run["walk"].impacts()]
+    samples = [clips.read_clip(i) for i in range(len(clips.clips))]
+    assert all(len(x) == 16000 for x in samples)
+    for c in clips.clips:     # every clip holds a true impact at its onset
+        assert min(abs(t - c["t_us"]) for t in truth_impacts) < 20000
+    # training's feature code finds the same onset in each stored clip
+    _, onsets = features.audio_features(samples, progress=False, return_onsets=True)
+    assert [o for o, _ in onsets] == [c["onset"] for c in clips.clips]
