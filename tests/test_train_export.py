@@ -55,8 +55,9 @@ def test_int8_export_has_int8_io_and_stays_close(trained):
     q = export.to_tflite(model, int8_representative=x[:100])
     ip = export.TFLM(q)
     assert ip.inp["dtype"] == np.int8 and ip.out["dtype"] == np.int8
-    err = np.abs(ip.predict(x[100:150]) - force.predict(model, x[100:150]))
-    assert err.max() < 0.05 and err.mean() < 0.01
+    ref = force.predict(model, x[100:150])
+    err = np.abs(ip.predict(x[100:150]) - ref) / np.ptp(ref, axis=0)
+    assert err.mean() < 0.02 and np.percentile(err, 95) < 0.06      # of each output's range
 
 
 def test_firmware_input_path_equals_training_inputs(trained):

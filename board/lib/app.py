@@ -124,7 +124,8 @@ class App:
         except (ImportError, OSError, RuntimeError, ValueError) as e:
             self.faults.set(F.MICROPHONE, "microphone: " + _short(e))
             return None
-        self._audio_t0 = time.ticks_us()
+        self._audio_tms = time.ticks_ms()
+        self._audio_ms = 0
         return audio
 
     # -- the loop -----------------------------------------------------------------------
@@ -245,7 +246,7 @@ class App:
         fps = (self.frames - self._frames_status) * 1e6 / dt if dt > 0 else 0.0
         self._t_status = now
         self._frames_status = self.frames
-        self._check_audio(now)
+        self._check_audio()
         if self.loop_errors == self._errors_seen:
             self.faults.clear(F.LOOP)
         self._errors_seen = self.loop_errors
@@ -260,11 +261,14 @@ class App:
                          loop_errors=self.loop_errors, faults=self.faults.bits,
                          fault_text=self.faults.text(protocol.FAULT_TEXT_MAX))
 
-    def _check_audio(self, now):
+    def _check_audio(self):
         """Count callbacks the firmware never delivered; fault on silence or loss."""
         if self.audio is None:
             return
-        gap = time.ticks_diff(now, self._audio_t0) // 32000 - 1 - self.ring.written
+        t = time.ticks_ms()
+        self._audio_ms += time.ticks_diff(t, self._audio_tms)   # short steps: no ticks wrap
+        self._audio_tms = t
+        gap = self._audio_ms // 32 - 1 - self.ring.written      # blocks are exactly 32 ms
         if gap > self._missed:
             self.audio_dropped += gap - self._missed
             self._missed = gap

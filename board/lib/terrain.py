@@ -30,7 +30,6 @@ class TerrainTask:
         self._frame = np.zeros(self.mfcc.n_fft, dtype=np.int16)
         self.start = -1             # first window sample of the pending impact, -1 if none
         self.onset = 0
-        self.lost = 0               # windows abandoned because the ring overwrote them
 
     def begin(self, onset):
         """Start the window of an impact whose onset is sample ``onset``."""
@@ -53,9 +52,8 @@ class TerrainTask:
             first = self.start + m.frames * m.hop
             if first + m.n_fft > ring.count:
                 return None
-            if ring.lost(first):
+            if ring.lost(first):    # the loop fell behind: the app counts the overrun
                 self.start = -1
-                self.lost += 1
                 return None
             m.add_frame(ring.window(first, m.n_fft, self._frame))
             done += 1

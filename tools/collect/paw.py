@@ -14,6 +14,8 @@ own ``tools.pawlink.clock.ClockMap`` (the link's minimum-delay fit of offset and
 message's device time and its arrival on that clock, with short buckets (0.5 s, over a 60 s
 window) so the drift is fitted from many minima within the first seconds of a recording.
 (``Connection`` stamps ``msg.t_host`` with its own fit on ``time.time()``; it is not used.)
+What the port buffered before it was opened arrives in one burst with old device times, so the
+fit starts again ``warmup_s`` after the first message.
 
 Sync error (:meth:`PawStream.sync_error_us`): the fit sits on the lower envelope of the
 arrival times, so the fastest message of each second should arrive right on it. The 95th
@@ -57,7 +59,7 @@ def frame_image(width, height, pixels):
 class PawStream:
     """Frames and audio chunks from a :class:`Connection`, on the monotonic clock."""
 
-    def __init__(self, connection, max_frames=256, max_audio=256):
+    def __init__(self, connection, max_frames=256, max_audio=256, warmup_s=1.0):
         self.conn = connection
         self._frames = queue.Queue(max_frames)
         self._audio = queue.Queue(max_audio)
@@ -69,6 +71,8 @@ class PawStream:
         self.error = None
         self.clock = ClockMap(bucket_s=0.5, buckets=120)
         self._session = None
+        self._warm_at = None
+        self.warmup = warmup_s
         self._minima = collections.deque(maxlen=30)
         self._bucket = None
         self._lock = threading.Lock()
@@ -131,8 +135,11 @@ class PawStream:
                 if msg.t_device_us is None:
                     continue
                 arrival = time.monotonic()
-                if msg.session != self._session:        # the paw restarted: a new clock
-                    self._session = msg.session
+                if self._warm_at is None:
+                    self._warm_at = arrival + self.warmup
+                if msg.session != self._session or (self._warm_at and arrival >= self._warm_at):
+                    self._session = msg.session         # the paw restarted, or warm-up ended
+                    self._warm_at = self._warm_at if arrival < self._warm_at else 0
                     self.clock.reset()
                 self.clock.update(msg.t_device_us, arrival)
                 t_host = self.clock.to_host(msg.t_device_us)

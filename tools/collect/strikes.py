@@ -51,7 +51,7 @@ class StrikeSegmenter:
         self.base = 0                   # absolute number of buf[0]
         self.buf = np.zeros(0, np.int16)
         self.scanned = 0                # absolute number of the next sample to detect on
-        self.pending = []               # onsets whose clip is not complete yet
+        self.pending = []               # (onset, clip start) of clips not complete yet
         self.onsets = 0
         self.gaps = 0
         self.gap_samples = 0
@@ -98,17 +98,16 @@ class StrikeSegmenter:
             onset = self.detector.process(block, self.scanned)
             if onset >= 0:
                 self.onsets += 1
-                self.pending.append(onset)
+                self.pending.append((onset, max(self.base, onset - self.pre)))
             self.scanned += BLOCK
         out = []
-        while self.pending and self.pending[0] - self.pre + self.clip <= self.next:
-            onset = self.pending.pop(0)
-            start = max(self.base, onset - self.pre)
+        while self.pending and self.pending[0][1] + self.clip <= self.next:
+            onset, start = self.pending.pop(0)
             i = start - self.base
             clip = self.buf[i:i + self.clip]
             t_us = int(self.t0_us + onset * 1e6 / RATE)
             out.append((clip.copy(), {"onset": int(onset - start), "t_us": t_us}))
-        horizon = min([self.scanned] + [o - self.pre for o in self.pending]) - self.keep
+        horizon = min([self.scanned] + [start for _, start in self.pending]) - self.keep
         if horizon > self.base:
             self.buf = self.buf[horizon - self.base:]
             self.base = horizon

@@ -34,7 +34,7 @@ def _args(argv):
         s.add_argument("--other-unit-frames", type=int, default=2000,
                        help="frames of another virtual unit for the cross-unit and calibration figures (0: skip)")
         s.add_argument("--calib-frames", type=int, default=400)
-        s.add_argument("--table1-epochs", type=int, default=40,
+        s.add_argument("--table1-epochs", type=int, default=25,
                        help="epoch cap for the other Table I structures (0: skip them)")
         s.add_argument("--no-int8", action="store_true")
     g = sub.add_parser("grid", help="full hyper-parameter searches with their cost")
@@ -63,7 +63,9 @@ def _summary_path(reports_dir):
 
 
 def run_train(a):
-    from tools.train import calibrate, export, force, pipeline, reports, terrain
+    from host_emulator.runtime import CostModel
+    from tools.train import export, force, pipeline, reports, terrain
+    from tools.train.metrics import force_errors
     clock = pipeline.timer()
     seconds = {}
     stage = pipeline.timer()
@@ -94,14 +96,14 @@ def run_train(a):
         np.savez(os.path.join(KERAS_DIR, "force_scaler.npz"), lo=scaler.lo, hi=scaler.hi)
         fig["split"] = dict(pipeline.SPLIT)
         fig["ridge"] = pipeline.ridge(x, y, parts)
-        fig["cost_model"] = {"invoke_us": force.CostModel().tflm_invoke_us, "mac_us": force.CostModel().tflm_mac_us}
+        fig["cost_model"] = {"invoke_us": CostModel.tflm_invoke_us, "mac_us": CostModel.tflm_mac_us}
         seconds["force training"] = stage()
         stage = pipeline.timer()
         data, fig["export"] = pipeline.export_force(model, scaler, x, y, parts, ds.read_frames,
                                                     force.CHOSEN["input"], int8=not a.no_int8)
         te = parts[2]
         pred = scaler.inverse(export.TFLM(data).predict(x[te]))
-        fig["test"] = pipeline.force_errors(y[te], pred, scaler.hi - scaler.lo)
+        fig["test"] = force_errors(y[te], pred, scaler.hi - scaler.lo)
         reports.force_histograms(y[te], pred, os.path.join(a.reports, "force_errors.png"))
         reports.force_timeseries(t_s[te], y[te], pred, os.path.join(a.reports, "force_timeseries.png"))
         prov = pipeline.provenance(a.data, ds, {"test": fig["test"], "val_nmae": fig["val_nmae"]})

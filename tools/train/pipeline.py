@@ -87,7 +87,7 @@ def split(n, seed):
     return block_split(n, n_blocks=SPLIT["blocks"], gap=SPLIT["gap"], seed=seed)
 
 
-def train_force(x, y, parts, config=force.CHOSEN, seed=0, epochs=150, patience=15):
+def train_force(x, y, parts, config=force.CHOSEN, seed=0, epochs=120, patience=12):
     """(model, scaler, figures) for one config: validation normalised MAE, test errors in N."""
     tr, va, te = parts
     scaler = force.LabelScaler.fit(y[tr])

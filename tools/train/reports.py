@@ -146,8 +146,6 @@ def _errors_table(named):
 
 
 def force_section(f):
-    pub = {"fx": 1.86, "fy": 1.92, "fz": 2.05}
-    assert pub == PUBLISHED_TEST_MAE_N
     lines = ["## Force", "",
              "Model: %s (%s parameters, %s MACs), trained %d epochs (early stopping), labels min-max "
              "normalised per axis. Split 80/10/10 by %d contiguous time blocks (gap %d frames)."
