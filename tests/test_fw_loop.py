@@ -174,3 +174,14 @@ def test_hello_and_status_on_request():
     assert hellos[0].profile == "4.4.2 tf" and set(hellos[0].models) == {"force", "terrain"}
     status = [m.t_device_us for m in rec.of("status")]
     assert len(status) == 3 and sum(2_500_000 <= t < 2_600_000 for t in status) == 1
+
+
+def test_uart_link_and_fallback_to_usb(tmp_path):
+    F = _faults()
+    result, rec, _ = emulate.run("4.4", seconds=2, config={"link": "uart",
+                                                           "uart": {"id": "LP1", "baud": 921600}})
+    assert len(rec.of("force")) > 40 and rec.of("status")[-1].faults == 0
+    result, rec, _ = emulate.run("4.4", seconds=2, config={"link": "uart", "uart": {"id": 7}})
+    last = rec.of("status")[-1]
+    assert last.faults == F.CONFIG and last.fault_text == "uart: ValueError UART(7) doesn't exist"
+    assert len(rec.of("force")) > 40

@@ -31,10 +31,14 @@ FRAME_SLACK = 1.5           # an interval over 1.5 frame periods means frames we
 CAMERA_RETRY_MS = 30000     # after a failed capture, try the camera again this much later
 
 
-def open_port(cfg):
+def open_port(cfg, faults):
+    """The configured port; USB_VCP (and a CONFIG fault) when the UART cannot be opened."""
     import pyb
     if cfg["link"] == "uart":
-        return pyb.UART(cfg["uart"]["id"], cfg["uart"]["baud"])
+        try:
+            return pyb.UART(cfg["uart"]["id"], cfg["uart"]["baud"])
+        except (ValueError, OSError) as e:
+            faults.set(F.CONFIG, "uart: " + _short(e))
     return pyb.USB_VCP()
 
 
@@ -49,7 +53,7 @@ class App:
         if problem:
             self.faults.set(F.CONFIG, problem)
         self.cfg = cfg
-        self.link = Link(port if port is not None else open_port(cfg))
+        self.link = Link(port if port is not None else open_port(cfg, self.faults))
         self.collecting = cfg["mode"] == "collect"
         tasks = cfg["tasks"]
         self.frames = 0

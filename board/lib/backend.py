@@ -53,7 +53,7 @@ class Model:
                 self.net = tf.load(path, load_to_fb=True)
                 shape = (self.net.input_height(), self.net.input_width(),
                          self.net.input_channels())
-        except (OSError, ValueError, RuntimeError) as e:
+        except (OSError, ValueError, RuntimeError, MemoryError) as e:
             raise ModelError("%s: load failed: %s" % (name, e))
         self.input_shape = shape
         size = 1

@@ -22,6 +22,8 @@ DEFAULTS = {
     "status_ms": 1000,
 }
 
+EXTRA = {"uart.id": ("LP1",)}     # accepted besides values of the default's type
+
 CHOICES = {
     "mode": ("run", "collect"),
     "link": ("usb", "uart"),
@@ -36,6 +38,8 @@ def _copy(d):
 
 def _check(path, default, value):
     """Return None if ``value`` may replace ``default`` at ``path``, else the reason."""
+    if value in EXTRA.get(path, ()):
+        return None
     if isinstance(default, bool):
         return None if isinstance(value, bool) else "must be true or false"
     if isinstance(default, (int, float)):
