@@ -43,6 +43,14 @@ def test_valid_entries_override_and_bad_ones_keep_their_default():
     assert "unknown key detectr" in problem
 
 
+def test_uart_id_may_be_a_number_or_lp1():
+    cfg_mod = _board("paw_config")
+    assert cfg_mod.parse('{"uart": {"id": "LP1"}}') == (dict(cfg_mod.DEFAULTS, uart={
+        "id": "LP1", "baud": 921600}), None)
+    cfg, problem = cfg_mod.parse('{"uart": {"id": "LP2"}}')
+    assert cfg["uart"]["id"] == 4 and "uart.id must be a number" in problem
+
+
 @pytest.mark.parametrize("text, why", [
     ("{not json", "not valid JSON"),
     ("[1, 2]", "top level must be an object"),

@@ -130,7 +130,7 @@ class DaqSensor:
             self.task.start()
         except Exception as exc:  # nidaqmx raises DaqError/DaqNotFoundError and OSError
             raise SensorError("NI DAQ %s: cannot open channels %s (%s)" % (device, channels, exc))
-        self.bias = self._volts(bias_samples).mean(axis=0)
+        self.bias = self._volts(bias_samples).mean(axis=0) if bias_samples else np.zeros(6)
 
     def name(self):
         return "NI DAQ %s with %r" % (self.device, self.calibration)

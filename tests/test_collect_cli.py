@@ -1,0 +1,132 @@
+"""``python -m tools.collect``: ChArUco calibration on rendered views, and one clear line (exit 2)
+for each device that cannot be used."""
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from tools.collect import calibrate
+from tools.collect.__main__ import main
+from tools.collect.pose import load_intrinsics
+from tools.collect.simrig import MarkerScene, NetFTSimulator
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "reference_data" / "trace_paw"
+needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/reference_data is absent")
+K_TRUE = np.array([[820.0, 0, 331.0], [0, 820.0, 236.0], [0, 0, 1]])
+
+
+def _views(n=12, size=(640, 480)):
+    """Board images seen by K_TRUE from n poses (pixel centres corrected by -0.5 px)."""
+    board = calibrate.make_board()
+    img = calibrate.board_image(board, pixels_per_square=120, margin=60)
+    cols, rows = board.getChessboardSize()
+    sq = board.getSquareLength()
+    h, w = img.shape
+    src = np.array([[60, 60], [w - 60, 60], [w - 60, h - 60], [60, h - 60]], np.float32) - 0.5
+    obj = np.array([[0, 0, 0], [cols * sq, 0, 0], [cols * sq, rows * sq, 0], [0, rows * sq, 0]])
+    obj -= [cols * sq / 2, rows * sq / 2, 0]
+    rng = np.random.default_rng(3)
+    views = []
+    for _ in range(n):
+        R = Rotation.from_euler("xyz", rng.uniform(-30, 30, 3), degrees=True).as_matrix()
+        t = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.02), rng.uniform(0.45, 0.6)])
+        pts, _ = cv2.projectPoints(obj, cv2.Rodrigues(R)[0], t, K_TRUE, np.zeros(5))
+        H = cv2.getPerspectiveTransform(src, pts.reshape(4, 2).astype(np.float32))
+        views.append(cv2.warpPerspective(img, H, size, flags=cv2.INTER_AREA, borderValue=110))
+    return views
+
+
+def test_charuco_calibration_recovers_the_camera_matrix(tmp_path):
+    folder = tmp_path / "views"
+    folder.mkdir()
+    for k, img in enumerate(_views()):
+        cv2.imwrite(str(folder / ("%02d.png" % k)), img)
+    out = tmp_path / "pose_camera.json"
+    assert main(["calibrate-camera", "--images", str(folder), "--out", str(out)]) == 0
+    K, dist = load_intrinsics(out)
+    np.testing.assert_allclose(np.diag(K)[:2], np.diag(K_TRUE)[:2], rtol=0.01)
+    np.testing.assert_allclose(K[:2, 2], K_TRUE[:2, 2], atol=3.0)
+    data = json.loads(out.read_text())
+    assert data["views"] == 12 and data["rms_px"] < 0.5 and data["image_size"] == [640, 480]
+
+
+def test_calibration_without_the_board_in_view_says_so(tmp_path, capsys):
+    folder = tmp_path / "views"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "blank.png"), np.full((480, 640), 128, np.uint8))
+    assert main(["calibrate-camera", "--images", str(folder), "--out", str(tmp_path / "k.json")]) == 2
+    assert "the board was found in 0 image(s)" in capsys.readouterr().err
+
+
+@pytest.fixture
+def netft():
+    sim = NetFTSimulator(lambda t: np.zeros(6))
+    yield "%s:%d" % sim.address
+    sim.close()
+
+
+@pytest.fixture
+def marker_video(tmp_path):
+    scene = MarkerScene(size=(640, 480), focal=600.0)
+    path = tmp_path / "markers.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30, scene.size, False)
+    for _ in range(3):
+        w.write(scene.render(0, 0, 0))
+    w.release()
+    return str(path)
+
+
+def _force(tmp_path, **over):
+    args = {"--paw": "/dev/ttyACM_absent", "--netft": "127.0.0.1:9", "--camera": "0",
+            "--intrinsics": str(SHARED / "oakd_lite_calibration_matrix.npy"),
+            "--out": str(tmp_path / "out")}
+    args.update(over)
+    argv = ["force"]
+    for k, v in args.items():
+        if v is not None:
+            argv += [k] + ([] if v is True else [v])
+    return main(argv)
+
+
+@needs_shared
+@pytest.mark.parametrize("over, message", [
+    ({"--intrinsics": "/nonexistent/pose.json"}, "/nonexistent/pose.json: intrinsics file not found"),
+    ({"--netft": None, "--daq": "Dev1", "--cal": "README.md"}, "README.md: not an ATI calibration file"),
+    ({"--netft": "127.0.0.1:9"}, "Net F/T at 127.0.0.1:9: no data for 1.0 s"),
+    ({"--camera": "/nonexistent/cam.avi"}, "camera /nonexistent/cam.avi: cannot be opened"),
+    ({"--oakd": True, "--camera": None}, "OAK-D: the depthai package is not installed"),
+    ({}, "paw at /dev/ttyACM_absent: no such port"),
+])
+def test_an_unusable_device_stops_with_one_line_naming_it(tmp_path, capsys, netft, marker_video,
+                                                         over, message):
+    over = dict(over)
+    if "--netft" not in over:
+        over["--netft"] = netft
+    over.setdefault("--camera", marker_video)
+    if over.get("--oakd"):
+        pytest.importorskip("cv2")
+        try:
+            import depthai  # noqa: F401
+            pytest.skip("depthai is installed here")
+        except ImportError:
+            pass
+    assert _force(tmp_path, **over) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and "Traceback" not in err
+    assert err.count("\n") == 1
+
+
+@needs_shared
+def test_a_missing_daq_driver_is_named(tmp_path, capsys):
+    try:
+        import nidaqmx  # noqa: F401
+        pytest.skip("nidaqmx is installed here")
+    except ImportError:
+        pass
+    assert _force(tmp_path, **{"--netft": None, "--daq": "Dev1",
+                               "--cal": str(SHARED / "FT38684.cal")}) == 2
+    err = capsys.readouterr().err
+    assert "NI DAQ Dev1: the nidaqmx package is not installed" in err
