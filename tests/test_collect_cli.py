@@ -13,12 +13,13 @@ from tools.collect.__main__ import main
 from tools.collect.pose import load_intrinsics
 from tools.collect.simrig import MarkerScene, NetFTSimulator
 
+ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "reference_data" / "trace_paw"
 needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/reference_data is absent")
 K_TRUE = np.array([[820.0, 0, 331.0], [0, 820.0, 236.0], [0, 0, 1]])
 
 
-def _views(n=12, size=(640, 480)):
+def _views(n=20, size=(640, 480)):
     """Board images seen by K_TRUE from n poses (pixel centres corrected by -0.5 px)."""
     board = calibrate.make_board()
     img = calibrate.board_image(board, pixels_per_square=120, margin=60)
@@ -31,7 +32,7 @@ def _views(n=12, size=(640, 480)):
     rng = np.random.default_rng(3)
     views = []
     for _ in range(n):
-        R = Rotation.from_euler("xyz", rng.uniform(-30, 30, 3), degrees=True).as_matrix()
+        R = Rotation.from_euler("xyz", rng.uniform(-35, 35, 3), degrees=True).as_matrix()
         t = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.02), rng.uniform(0.45, 0.6)])
         pts, _ = cv2.projectPoints(obj, cv2.Rodrigues(R)[0], t, K_TRUE, np.zeros(5))
         H = cv2.getPerspectiveTransform(src, pts.reshape(4, 2).astype(np.float32))
@@ -50,7 +51,7 @@ def test_charuco_calibration_recovers_the_camera_matrix(tmp_path):
     np.testing.assert_allclose(np.diag(K)[:2], np.diag(K_TRUE)[:2], rtol=0.01)
     np.testing.assert_allclose(K[:2, 2], K_TRUE[:2, 2], atol=3.0)
     data = json.loads(out.read_text())
-    assert data["views"] == 12 and data["rms_px"] < 0.5 and data["image_size"] == [640, 480]
+    assert data["views"] == 20 and data["rms_px"] < 0.5 and data["image_size"] == [640, 480]
 
 
 def test_calibration_without_the_board_in_view_says_so(tmp_path, capsys):
@@ -94,7 +95,8 @@ def _force(tmp_path, **over):
 @needs_shared
 @pytest.mark.parametrize("over, message", [
     ({"--intrinsics": "/nonexistent/pose.json"}, "/nonexistent/pose.json: intrinsics file not found"),
-    ({"--netft": None, "--daq": "Dev1", "--cal": "README.md"}, "README.md: not an ATI calibration file"),
+    ({"--netft": None, "--daq": "Dev1", "--cal": str(ROOT / "README.md")},
+     "README.md: not an ATI calibration file"),
     ({"--netft": "127.0.0.1:9"}, "Net F/T at 127.0.0.1:9: no data for 1.0 s"),
     ({"--camera": "/nonexistent/cam.avi"}, "camera /nonexistent/cam.avi: cannot be opened"),
     ({"--oakd": True, "--camera": None}, "OAK-D: the depthai package is not installed"),
@@ -107,7 +109,6 @@ def test_an_unusable_device_stops_with_one_line_naming_it(tmp_path, capsys, netf
         over["--netft"] = netft
     over.setdefault("--camera", marker_video)
     if over.get("--oakd"):
-        pytest.importorskip("cv2")
         try:
             import depthai  # noqa: F401
             pytest.skip("depthai is installed here")
@@ -130,3 +131,49 @@ def test_a_missing_daq_driver_is_named(tmp_path, capsys):
                                "--cal": str(SHARED / "FT38684.cal")}) == 2
     err = capsys.readouterr().err
     assert "NI DAQ Dev1: the nidaqmx package is not installed" in err
+
+
+def test_force_command_records_from_the_emulated_paw(tmp_path, capsys):
+    """The whole CLI on the emulated paw (collection mode, pty), a Net F/T box on loopback and a
+    replayed marker video: a static pose, so each row's force is the sensor's, rotated."""
+    import subprocess
+    import sys
+    from host_emulator import runner
+    from tools import dataset
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    runner.stage_flash(str(flash))
+    (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "half"}}')
+    scene = MarkerScene(size=(640, 480), focal=1000.0, tilt=(35.0, 10.0))
+    angles = (10.0, -5.0, 30.0)
+    R = Rotation.from_euler("ZYX", angles[::-1], degrees=True).as_matrix()
+    f_paw = np.array([4.0, -6.0, 50.0])
+    video = tmp_path / "markers.avi"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 15, scene.size, False)
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        w.write(scene.render(*angles, rng=rng))
+    w.release()
+    intrinsics = tmp_path / "k.json"
+    intrinsics.write_text(json.dumps({"camera_matrix": scene.K.tolist(), "dist_coeffs": [0] * 5}))
+    sim = NetFTSimulator(lambda t: np.r_[R @ f_paw, 0, 0, 0])
+    proc = subprocess.Popen([sys.executable, "-m", "host_emulator", "run", str(flash / "main.py"),
+                             "--flash", str(flash), "--pty", "--seconds", "12"],
+                            cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        pty = next(line for line in proc.stderr if line.startswith("PTY ")).split()[1]
+        code = main(["force", "--paw", pty, "--netft", "%s:%d" % sim.address, "--no-tare",
+                     "--camera", str(video), "--intrinsics", str(intrinsics), "--out",
+                     str(tmp_path / "out"), "--frames", "60", "--marker-length", "0.05",
+                     "--dictionary", "DICT_5X5_100"])
+    finally:
+        proc.kill()
+        proc.wait()
+        sim.close()
+    out = capsys.readouterr().out
+    assert code == 0 and "written                    60" in out
+    data = dataset.load(tmp_path / "out")
+    assert len(data) == 60 and data.manifest["provenance"]["paw_frame"] == "120x80"
+    got = np.column_stack([data.frames[k] for k in ("fx", "fy", "fz")])
+    np.testing.assert_allclose(got, np.tile(f_paw, (60, 1)), atol=np.linalg.norm(f_paw) * np.radians(1))
+    np.testing.assert_allclose(np.median(data.frames["yaw"]), angles[2], atol=1.0)

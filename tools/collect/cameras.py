@@ -3,6 +3,7 @@
 A camera is a callable returning ``(t_host, gray)`` (``t_host`` on ``time.monotonic()``, the
 instant the frame was grabbed) or None when no frame is ready; ``close()`` releases it.
 """
+import os
 import time
 
 import cv2
@@ -13,12 +14,16 @@ class CameraError(RuntimeError):
 
 
 class OpenCVCamera:
-    """``cv2.VideoCapture`` on a device index (``"0"``) or a video file / URL."""
+    """``cv2.VideoCapture`` on a device index (``"0"``) or a video file / URL.
+
+    A file plays at its own frame rate (for replays and tests), stamped as it plays."""
 
     def __init__(self, spec, clock=time.monotonic):
         self.name = "camera %s" % spec
         source = int(spec) if str(spec).isdigit() else str(spec)
         self.clock = clock
+        self.period = None
+        self._next = None
         self.cap = cv2.VideoCapture(source)
         if not self.cap.isOpened():
             raise CameraError("%s: cannot be opened (no such device or file, or it is busy)"
@@ -27,11 +32,17 @@ class OpenCVCamera:
             self.cap.release()
             raise CameraError("%s: opened but gives no frames" % self.name)
         self.ended = False
+        if isinstance(source, str) and os.path.isfile(source):
+            fps = self.cap.get(cv2.CAP_PROP_FPS)
+            self.period = 1.0 / fps if fps > 0 else 1.0 / 30
 
     def __call__(self):
         if self.ended:
             time.sleep(0.05)
             return None
+        if self.period:
+            self._next = (self._next or self.clock()) + self.period
+            time.sleep(max(0.0, self._next - self.clock()))
         if not self.cap.grab():
             self.ended = True                # a file ran out, or the device went away
             return None
