@@ -94,7 +94,8 @@ def _force(tmp_path, **over):
 
 @needs_shared
 @pytest.mark.parametrize("over, message", [
-    ({"--intrinsics": "/nonexistent/pose.json"}, "/nonexistent/pose.json: intrinsics file not found"),
+    ({"--intrinsics": "/nonexistent/pose.json"},
+     "/nonexistent/pose.json: intrinsics file not found"),
     ({"--netft": None, "--daq": "Dev1", "--cal": str(ROOT / "README.md")},
      "README.md: not an ATI calibration file"),
     ({"--netft": "127.0.0.1:9"}, "Net F/T at 127.0.0.1:9: no data for 1.0 s"),
@@ -170,10 +171,63 @@ def test_force_command_records_from_the_emulated_paw(tmp_path, capsys):
         proc.kill()
         proc.wait()
         sim.close()
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     assert code == 0 and "written                    60" in out
+    assert "markers 2/2 | drop pose 0 force 0" in captured.err             # the status line
     data = dataset.load(tmp_path / "out")
     assert len(data) == 60 and data.manifest["provenance"]["paw_frame"] == "120x80"
     got = np.column_stack([data.frames[k] for k in ("fx", "fy", "fz")])
-    np.testing.assert_allclose(got, np.tile(f_paw, (60, 1)), atol=np.linalg.norm(f_paw) * np.radians(1))
+    one_degree = np.linalg.norm(f_paw) * np.radians(1)
+    np.testing.assert_allclose(got, np.tile(f_paw, (60, 1)), atol=one_degree)
     np.testing.assert_allclose(np.median(data.frames["yaw"]), angles[2], atol=1.0)
+
+
+def test_audio_command_stitches_requested_clips_from_the_emulated_paw(tmp_path, capsys):
+    """``audio`` on the firmware's request mode: overlapping 480-ms clips, asked for every
+    0.4 s, stitched and segmented into labelled 1-s clips at the walk's footsteps."""
+    import subprocess
+    import sys
+    from host_emulator import runner
+    from tools import dataset
+    from tools.virtual_paw.stimulus import make
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    runner.stage_flash(str(flash))
+    (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "half"}}')
+    proc = subprocess.Popen([sys.executable, "-m", "host_emulator", "run", str(flash / "main.py"),
+                             "--flash", str(flash), "--pty", "--seconds", "14",
+                             "--stimulus", "virtual:walk,seed=4,terrain=sand"],
+                            cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        pty = next(line for line in proc.stderr if line.startswith("PTY ")).split()[1]
+        code = main(["audio", "--paw", pty, "--terrain", "sand", "--out", str(tmp_path / "out"),
+                     "--strikes", "4", "--seconds", "11"])
+    finally:
+        proc.kill()
+        proc.wait()
+    out = capsys.readouterr().out
+    assert code == 0, out
+    data = dataset.load(tmp_path / "out")
+    assert len(data.clips) >= 3 and {c["terrain"] for c in data.clips} == {"sand"}
+    impacts = [t for t, _, _ in make(seed=4, terrain="sand").gait.touchdowns(15e6)]
+    for c in data.clips:     # device times of the onsets: the walk's footsteps
+        assert min(abs(t - c["t_us"]) for t in impacts) < 20000
+
+
+def test_keys_on_a_terminal_pause_and_stop():
+    import os
+    import time
+    from tools.collect.session import Keys
+    master, slave = os.openpty()
+    events = []
+    with os.fdopen(slave, "r") as stream:
+        keys = Keys(lambda: events.append("pause"), lambda: events.append("quit"), stream=stream)
+        assert keys.active
+        os.write(master, b"xPq")
+        deadline = time.monotonic() + 2
+        while len(events) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        keys.close()
+    os.close(master)
+    assert events == ["pause", "quit"]

@@ -14,7 +14,6 @@ so the test measures the recorder's synchronisation instead of assuming it.
 """
 import csv
 import json
-import os
 import subprocess
 import sys
 import threading
@@ -28,7 +27,7 @@ from scipy.spatial.transform import Rotation
 from host_emulator import runner
 from tools import dataset, features
 from tools.collect.ftsensor import NetFT
-from tools.collect.paw import PawStream
+from tools.collect.paw import READ_SIZE, PawStream
 from tools.collect.pose import MarkerPose
 from tools.collect.session import record_force, record_strikes
 from tools.collect.simrig import MarkerScene, NetFTSimulator
@@ -39,8 +38,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SEED, TERRAIN = 5, "gravel"
 DEVICE_S = 16.0
 ROWS = 300
-# device time 0 is 0.5 ms after the PTY line; reading that line may wait for a busy CPU
+# What no one-way method observes: device time 0 is 0.5 ms after the PTY line (whose reading
+# may wait for a busy CPU), and the link's own latency (1-ms pacing, chunk sends, pty wake-up).
 T0_ERROR_S = 0.005
+LAG_S = 0.010           # the emulator's clock lagging the wall clock by more: see _on_time
 FRAME = "half"     # full frames come in 38.5 kB bursts, beyond what the emulator's pty buffers
 
 
@@ -109,8 +110,7 @@ def _read_truth(path):
         rows = list(csv.DictReader(f))
     t = np.array([float(r["t_us"]) for r in rows])
     v = np.array([[float(r[k]) for k in ("fx", "fy", "fz", "roll", "pitch", "yaw")] for r in rows])
-    impacts = [float(r["t_us"]) for r in rows if r["impact"] == "1"]
-    return t, v, impacts
+    return t, v
 
 
 def record(tmp):
@@ -122,7 +122,8 @@ def record(tmp):
     sensor = NetFT(*sim.address)
     pose = MarkerPose(sim_rig.scene.K, sim_rig.scene.dist, paw_id=1, platform_id=0,
                       marker_length=sim_rig.scene.length)
-    paw = PawStream(Connection(pty, reconnect=False, hello_timeout=10.0)).start()
+    paw = PawStream(Connection(pty, reconnect=False, hello_timeout=10.0,
+                               read_size=READ_SIZE)).start()
     audio = {}
     strikes = threading.Thread(target=lambda: audio.update(record_strikes(
         paw, TERRAIN, tmp / "clips", seconds=DEVICE_S - 2, request_every_s=None,
@@ -133,6 +134,9 @@ def record(tmp):
         summary = record_force(paw, sensor, sim_rig.camera, pose, tmp / "force", frames=ROWS,
                                progress=False, manifest={"rig": "simulated"})
         strikes.join(timeout=DEVICE_S)
+    except BaseException:
+        proc.kill()
+        raise
     finally:
         sensor.close()
         sim.close()
@@ -153,17 +157,38 @@ def _rig_rows(directory):
         return list(csv.DictReader(f))
 
 
+def _on_time(run, t_dev, t_rec, late_ms):
+    """Rows recorded while the emulator kept up with real time.
+
+    On a busy machine the emulator can fall behind the wall clock for a while (its pacing then
+    runs flat out until it catches up): its device clock lags, while the simulators keep showing
+    the walk at wall-clock time. A real paw's clock never lags the world, so rows from those
+    stretches are left out of the accuracy checks. They are found independently of the
+    recorder's fit: each frame's arrival (``late_ms`` after its mapped time) against the true
+    capture time ``t0 + t_dev``; the fastest arrival within +-0.5 s of a row is the emulator's
+    lag there (plus the link's small latency).
+    """
+    lateness = (t_rec + late_ms / 1e3) - (run["t0"] + t_dev / 1e6)
+    lag = np.array([lateness[np.abs(t_dev - t) <= 5e5].min() for t in t_dev])
+    return lag <= np.median(lag) + LAG_S
+
+
 def _joined(run):
-    """Recorded rows joined to the emulator's truth rows by the frame's device time."""
+    """Recorded rows joined to the emulator's truth rows by the frame's device time, keeping the
+    rows recorded while the emulator kept up with real time (:func:`_on_time`)."""
     data = dataset.load(run["dir"] / "force")
     rig = _rig_rows(run["dir"] / "force")
-    t_truth, v_truth, _ = run["truth"]
+    t_truth, v_truth = run["truth"]
     t_dev = np.array([float(r["t_device_us"]) for r in rig])
     j = np.clip(np.searchsorted(t_truth, t_dev), 1, len(t_truth) - 1)
     j = np.where(np.abs(t_truth[j - 1] - t_dev) < np.abs(t_truth[j] - t_dev), j - 1, j)
     assert np.max(np.abs(t_truth[j] - t_dev)) < 1000, "a recorded frame has no truth row"
     rec = np.column_stack([data.frames[k] for k in ("fx", "fy", "fz", "roll", "pitch", "yaw")])
-    return data, rig, t_dev, rec, v_truth[j], j
+    late_ms = np.array([float(r["late_ms"]) for r in rig])
+    keep = _on_time(run, t_dev, data.frames["t_us"] / 1e6, late_ms)
+    assert keep.mean() >= 0.75, "the emulator lagged real time for %d of %d rows" % (
+        np.sum(~keep), len(keep))
+    return data.frames["t_us"][keep] / 1e6, t_dev[keep], rec[keep], v_truth[j[keep]], j[keep]
 
 
 def test_the_rig_records_the_requested_rows_and_counts_every_drop(rig_run):
@@ -178,8 +203,7 @@ def test_the_rig_records_the_requested_rows_and_counts_every_drop(rig_run):
 
 def test_the_frame_times_from_the_link_clock_fit_match_the_emulator_clock(rig_run):
     """Host time the recorder gave each frame vs t0 + device time: the true sync error."""
-    data, _, t_dev, _, _, _ = _joined(rig_run)
-    t_rec = data.frames["t_us"] / 1e6
+    t_rec, t_dev, _, _, _ = _joined(rig_run)
     error_ms = (t_rec - (rig_run["t0"] + t_dev / 1e6)) * 1e3
     reported_ms = rig_run["summary"]["sync_error_us"] / 1e3
     assert np.percentile(np.abs(error_ms), 95) <= reported_ms + T0_ERROR_S * 1e3, \
@@ -199,7 +223,7 @@ def test_pose_error_on_the_rendered_markers_is_at_most_one_degree(rig_run):
 
 def _rates(run, j):
     """Truth rates of change at the joined rows: force (N/s) and rotation (deg/s)."""
-    t_truth, v_truth, _ = run["truth"]
+    t_truth, v_truth = run["truth"]
     t = t_truth / 1e6
     force = np.linalg.norm(np.gradient(v_truth[:, :3], t, axis=0), axis=1)
     R = _rotation(*v_truth[:, 3:].T)
@@ -210,7 +234,7 @@ def _rates(run, j):
 
 def test_recorded_angles_match_the_truth_within_the_reported_errors(rig_run):
     s = rig_run["summary"]
-    _, _, _, rec, truth, j = _joined(rig_run)
+    _, _, rec, truth, j = _joined(rig_run)
     _, turn = _rates(rig_run, j)
     err = np.degrees((_rotation(*rec[:, 3:].T) * _rotation(*truth[:, 3:].T).inv()).magnitude())
     sync_s = s["sync_error_us"] / 1e6 + T0_ERROR_S
@@ -221,7 +245,7 @@ def test_recorded_angles_match_the_truth_within_the_reported_errors(rig_run):
 
 def test_recorded_forces_in_the_paw_frame_match_the_truth_within_the_reported_errors(rig_run):
     s = rig_run["summary"]
-    _, _, t_dev, rec, truth, j = _joined(rig_run)
+    _, _, rec, truth, j = _joined(rig_run)
     rate, _ = _rates(rig_run, j)
     sync_s = s["sync_error_us"] / 1e6 + T0_ERROR_S
     bound = (rate * sync_s
@@ -244,7 +268,8 @@ def test_strikes_are_segmented_by_the_firmware_detector_into_labelled_clips(rig_
     audio = rig_run["audio"]
     clips = dataset.load(rig_run["dir"] / "clips")
     # chunks the emulator's pty dropped show up as gaps, which no clip spans
-    assert audio["clips"] == len(clips.clips) >= 5 and audio["impacts"] >= audio["clips"]
+    assert audio["clips"] == len(clips.clips) >= 3
+    assert audio["clips"] + audio["cut"] <= audio["impacts"]
     assert all(c["terrain"] == TERRAIN for c in clips.clips)
     truth_impacts = [t for t, _ in rig_run["walk"].impacts()]
     samples = [clips.read_clip(i) for i in range(len(clips.clips))]

@@ -80,6 +80,7 @@ def test_lost_blocks_are_counted_and_no_clip_spans_them(walk):
     lost = {60, 61, 150, 200}
     seg, clips = _segment(_stream(audio, np.random.default_rng(3), skip=lost))
     assert seg.gaps == 3 and seg.gap_samples == 4 * BLOCK
+    assert len(clips) + seg.cut + len(seg.pending) == seg.onsets     # every strike accounted for
     _check_clips(seg, clips, audio, impacts)
     for samples, info in clips:
         start = _start(seg, info)

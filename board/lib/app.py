@@ -15,7 +15,6 @@ import omv
 
 import audio_ring
 import backend
-import collect
 import detector
 import faults as F
 import force
@@ -29,6 +28,8 @@ FW_VERSION = "1.0.0"
 HEAP_LOW = 16 * 1024
 FRAME_SLACK = 1.5           # an interval over 1.5 frame periods means frames were missed
 CAMERA_RETRY_MS = 30000     # after a failed capture, try the camera again this much later
+RUN_RING = 8                # audio ring blocks (32 ms each): 256 ms for the detector and MFCC
+COLLECT_RING = 16           # 512 ms: collection mode sends clips of the newest 480 ms
 
 
 def open_port(cfg, faults):
@@ -72,7 +73,7 @@ class App:
         self._blocks_seen = 0
         self._missed = 0
         d = cfg["detector"]
-        self.ring = audio_ring.AudioRing()
+        self.ring = audio_ring.AudioRing(COLLECT_RING if self.collecting else RUN_RING)
         self.detector = detector.Detector(d["ratio"], d["min_level"], d["refractory_ms"],
                                           d["floor_ms"])
         self._next_block = 0
@@ -80,6 +81,7 @@ class App:
         self.terrain = None
         self.collector = None
         if self.collecting:
+            import collect              # only this mode needs its code on the heap
             c = cfg["collect"]
             self.collector = collect.Collector(self.link, self.ring, c["frame"], c["audio"])
         else:
@@ -92,6 +94,7 @@ class App:
         self.audio = self._open_microphone() if (self.collecting or tasks["terrain"]) else None
         self._t_status = time.ticks_us()
         self._frames_status = 0
+        gc.collect()                    # start-up garbage (JSON, compile) before the loop
 
     # -- start-up ---------------------------------------------------------------------
 

@@ -65,7 +65,9 @@ class Model:
         if size != want:
             raise ModelError("%s: input has %d values, sidecar says %d" % (name, size, want))
         self.input_size = size
-        self._vec = array.array("f", [0.0] * size)
+        # tf.regression's input buffer, made once; only a vector (terrain) model needs one
+        vector = GENERATION == "tf" and contract["task"] == "terrain"
+        self._vec = array.array("f", bytearray(4 * size)) if vector else None
 
     def predict_image(self, img):
         """Outputs (a sequence of floats) for an image already at the model's input size."""

@@ -12,6 +12,8 @@ segments recorded clips on the host (through ``host_emulator.boardlib``).
     det = Detector(ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500)
     onset = det.process(block, first_sample)    # sample index, or -1
 """
+import math
+
 from micropython import const
 from ulab import numpy as np
 
@@ -33,10 +35,14 @@ class Detector:
         return max(self.ratio * self.floor, self.min_level)
 
     def levels(self, block):
-        """RMS of each 32-sample chunk of ``block`` (int16 ndarray)."""
+        """RMS of each 32-sample chunk of ``block`` (int16 ndarray), chunk by chunk: the
+        float temporaries are 128 bytes, not two copies of the whole block."""
         n = len(block) // CHUNK
-        x = np.array(block, dtype=np.float).reshape((n, CHUNK))
-        return np.sqrt(np.mean(x * x, axis=1))
+        out = np.zeros(n)
+        for c in range(n):
+            x = np.array(block[c * CHUNK:(c + 1) * CHUNK], dtype=np.float)
+            out[c] = math.sqrt(np.mean(x * x))
+        return out
 
     def process(self, block, first):
         """Scan one block (int16 ndarray, length a multiple of 32) whose first sample is number

@@ -38,13 +38,15 @@ class ForceEstimator:
     """Force in N from frames, for the model and contract of the force sidecar."""
 
     def __init__(self, contract, model):
-        self.contract = contract
+        resize = contract["input"]["resize"]
+        self.width = resize["width"]
+        self.height = resize["height"]
         self.model = model
         scaling = contract["output"]["scaling"]
         self.low = scaling["min"]
         self.span = [scaling["max"][i] - scaling["min"][i] for i in range(3)]
 
     def estimate(self, img):
-        y = self.model.predict_image(prepare(img, self.contract))
+        y = self.model.predict_image(shrink(img, self.width, self.height))
         lo, span = self.low, self.span
         return y[0] * span[0] + lo[0], y[1] * span[1] + lo[1], y[2] * span[2] + lo[2]

@@ -34,45 +34,83 @@ def mel_to_hz(m):
     return 700.0 * (10.0 ** (m / 2595.0) - 1.0)
 
 
-def mel_bank(sample_rate, n_fft, n_mels, fmin, fmax):
-    """Compact HTK mel bank: list of (first bin, weights list), non-zero weights only."""
+def _band(f0, f1, f2, sample_rate, n_fft, k0, out=None, at=0):
+    """First bin and count of the positive weights of the triangle (f0, f1, f2), scanning
+    from bin ``k0``; the weights go to ``out[at:]`` when ``out`` is given."""
+    first, count = k0, 0
+    for k in range(k0, n_fft // 2 + 1):
+        f = k * sample_rate / n_fft
+        w = min((f - f0) / (f1 - f0), (f2 - f) / (f2 - f1))
+        if w > 0:
+            if out is not None:
+                out[at + count] = w
+            if not count:
+                first = k
+            count += 1
+        elif count:
+            break
+    return first, count
+
+
+def mel_layout(sample_rate, n_fft, n_mels, fmin, fmax):
+    """Compact HTK mel bank as three buffers: ``(firsts, offsets, weights)``.
+
+    Band ``m`` weighs bins ``firsts[m]...`` with ``weights[offsets[m]:offsets[m + 1]]``, its
+    non-zero weights only (about 2 per bin); ``firsts``/``offsets`` are ``array('H')`` and
+    ``weights`` one float ndarray filled element by element. No list of floats is built, so
+    the tables leave no small objects scattered over the heap.
+    """
     lo, hi = hz_to_mel(fmin), hz_to_mel(fmax)
-    edges = [mel_to_hz(lo + (hi - lo) * i / (n_mels + 1)) for i in range(n_mels + 2)]
-    n_bins = n_fft // 2 + 1
-    bank = []
+
+    def edge(i):
+        return mel_to_hz(lo + (hi - lo) * i / (n_mels + 1))
+
+    firsts = array.array("H", bytearray(2 * n_mels))
+    offsets = array.array("H", bytearray(2 * (n_mels + 1)))
+    k0 = 0
     for m in range(n_mels):
-        f0, f1, f2 = edges[m], edges[m + 1], edges[m + 2]
-        first, weights = None, []
-        for k in range(n_bins):
-            f = k * sample_rate / n_fft
-            w = min((f - f0) / (f1 - f0), (f2 - f) / (f2 - f1))
-            if w > 0:
-                if first is None:
-                    first = k
-                weights.append(w)
-            elif first is not None:
-                break
-        bank.append((0 if first is None else first, weights))
-    return bank
+        first, count = _band(edge(m), edge(m + 1), edge(m + 2), sample_rate, n_fft, k0)
+        if count:
+            firsts[m] = k0 = first
+        offsets[m + 1] = offsets[m] + count
+    weights = np.zeros(max(1, offsets[n_mels]))
+    for m in range(n_mels):
+        if offsets[m + 1] > offsets[m]:
+            _band(edge(m), edge(m + 1), edge(m + 2), sample_rate, n_fft, firsts[m], weights,
+                  offsets[m])
+    return firsts, offsets, weights
+
+
+def mel_bank(sample_rate, n_fft, n_mels, fmin, fmax):
+    """The same bank per band: a list of (first bin, weights), for reading and host tools."""
+    firsts, offsets, weights = mel_layout(sample_rate, n_fft, n_mels, fmin, fmax)
+    return [(firsts[m], weights[offsets[m]:offsets[m + 1]]) for m in range(n_mels)]
 
 
 def dct_matrix(n_mfcc, n_mels):
     """DCT-II, orthonormal: row k = s_k cos(pi k (2n+1) / 2N), s_0 = sqrt(1/N), else sqrt(2/N)."""
-    rows = []
+    d = np.zeros((n_mfcc, n_mels))
     for k in range(n_mfcc):
         s = math.sqrt((1.0 if k == 0 else 2.0) / n_mels)
-        rows.append([s * math.cos(math.pi * k * (2 * n + 1) / (2 * n_mels))
-                     for n in range(n_mels)])
-    return np.array(rows)
+        for n in range(n_mels):
+            d[k, n] = s * math.cos(math.pi * k * (2 * n + 1) / (2 * n_mels))
+    return d
 
 
 def hann(n):
     """Periodic Hann window of length n (scipy.signal.get_window('hann', n))."""
-    return np.array([0.5 - 0.5 * math.cos(2.0 * math.pi * i / n) for i in range(n)])
+    w = np.zeros(n)
+    for i in range(n):
+        w[i] = 0.5 - 0.5 * math.cos(2.0 * math.pi * i / n)
+    return w
 
 
 class MFCC:
-    """Averaged MFCCs of a window, fed one ``n_fft`` frame at a time."""
+    """Averaged MFCCs of a window, fed one ``n_fft`` frame at a time.
+
+    The tables (window, mel bank, DCT) and the accumulators are ndarrays made once; a frame
+    makes only the FFT's arrays and small temporaries, and squares them in place.
+    """
 
     def __init__(self, features=None):
         p = DEFAULTS if features is None else features
@@ -83,27 +121,28 @@ class MFCC:
         self.n_mels = p["n_mels"]
         self.n_frames = 1 + (self.window - self.n_fft) // self.hop
         self._win = hann(self.n_fft)
-        bank = mel_bank(p["sample_rate"], self.n_fft, self.n_mels, p["fmin"], p["fmax"])
-        self._starts = [b[0] for b in bank]
-        self._ends = [b[0] + len(b[1]) for b in bank]
-        self._weights = [np.array(b[1]) for b in bank]
+        self._firsts, self._offsets, self._weights = mel_layout(
+            p["sample_rate"], self.n_fft, self.n_mels, p["fmin"], p["fmax"])
         self._dct = dct_matrix(p["n_mfcc"], self.n_mels)
         self._energy = np.zeros(self.n_mels)
         self._sum = np.zeros(self.n_mels)
         self.frames = 0
 
     def reset(self):
-        self._sum = np.zeros(self.n_mels)
+        self._sum[:] = 0.0
         self.frames = 0
 
     def add_frame(self, x):
         """Add the log-mel energies of one frame of ``n_fft`` samples."""
         re, im = np.fft.fft(x * self._win)
-        power = re * re + im * im
-        e = self._energy
+        re *= re
+        im *= im
+        re += im                    # the power spectrum, in re
+        e, firsts, offsets, w = self._energy, self._firsts, self._offsets, self._weights
         for m in range(self.n_mels):
-            e[m] = np.sum(power[self._starts[m]:self._ends[m]] * self._weights[m])
-        self._sum = self._sum + np.log10(np.maximum(e, AMIN))
+            a, o, n = firsts[m], offsets[m], offsets[m + 1] - offsets[m]
+            e[m] = np.sum(re[a:a + n] * w[o:o + n])
+        self._sum += np.log10(np.maximum(e, AMIN))
         self.frames += 1
 
     def coefficients(self):

@@ -21,7 +21,7 @@ import serial
 from tools.collect import atical, calibrate
 from tools.collect.cameras import CameraError, open_camera
 from tools.collect.ftsensor import RDT_PORT, DaqSensor, NetFT, SensorError
-from tools.collect.paw import PawError, PawStream
+from tools.collect.paw import READ_SIZE, PawError, PawStream
 from tools.collect.pose import MarkerPose, PoseError, load_intrinsics
 from tools.collect.recorder import PUBLISHED_RANGES
 from tools.dataset import TERRAINS
@@ -92,7 +92,7 @@ def open_paw(port, hello_timeout=5.0, frame_timeout=5.0):
     """A started PawStream on ``port`` once its first frame arrived (collection mode)."""
     if "://" not in port and not os.path.exists(port):
         raise PawError("paw at %s: no such port (is the paw plugged in? ls /dev/ttyACM*)" % port)
-    paw = PawStream(Connection(port, hello_timeout=hello_timeout)).start()
+    paw = PawStream(Connection(port, hello_timeout=hello_timeout, read_size=READ_SIZE)).start()
     deadline = time.monotonic() + hello_timeout + frame_timeout
     while time.monotonic() < deadline:
         if paw.error is not None:

@@ -1,4 +1,4 @@
-"""ChArUco camera calibration (OpenCV 4.7+/5.x API) into the JSON that ``pose.load_intrinsics`` reads.
+"""ChArUco camera calibration (OpenCV 4.7+/5.x API) into the JSON ``pose.load_intrinsics`` reads.
 
     result = calibrate(images, board=(7, 5), square=0.03, marker=0.022)
     save("pose_camera.json", result)
@@ -53,8 +53,9 @@ def calibrate(images, board=(7, 5), square=0.03, marker=0.022, dictionary="DICT_
         if size is None:
             size = gray.shape[::-1]
         elif gray.shape[::-1] != size:
+            name = names[k] if names else "image %d" % k
             raise CalibrationError("%s is %dx%d, the first image %dx%d"
-                                   % ((names[k] if names else "image %d" % k,) + gray.shape[::-1] + size))
+                                   % ((name,) + gray.shape[::-1] + size))
         corners, ids, _, _ = detector.detectBoard(gray)
         if corners is None or len(corners) < MIN_CORNERS:
             continue

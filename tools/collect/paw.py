@@ -2,7 +2,7 @@
 
     paw = PawStream(Connection("/dev/ttyACM0"))
     paw.start()
-    for t_host, index, gray, t_device_us in paw.frames():   # gray: uint8 (160, 240)
+    for t_host, index, gray, t_device_us, t_arrival in paw.frames():   # gray: uint8 (160, 240)
         ...
 
 A reader thread drains the link as fast as it arrives (so a slow consumer never makes the
@@ -11,8 +11,8 @@ oldest entry and counts it (``dropped_frames``, ``dropped_audio``).
 
 Host times: every source of the rig is stamped on ``time.monotonic()``. The stream fits its
 own ``tools.pawlink.clock.ClockMap`` (the link's minimum-delay fit of offset and drift) to each
-message's device time and its arrival on that clock, with short buckets (0.5 s, over a 60 s
-window) so the drift is fitted from many minima within the first seconds of a recording.
+message's device time and its arrival on that clock (2-s buckets over 60 s: a stall of the
+host shorter than a bucket leaves its minimum alone).
 (``Connection`` stamps ``msg.t_host`` with its own fit on ``time.time()``; it is not used.)
 What the port buffered before it was opened arrives in one burst with old device times, so the
 fit starts again ``warmup_s`` after the first message.
@@ -36,8 +36,11 @@ import numpy as np
 
 from tools.dataset import FRAME_SIZE
 from tools.pawlink.clock import ClockMap
+from tools.pawlink.protocol import P
 
 FULL = FRAME_SIZE                     # (240, 160)
+READ_SIZE = 512     # for Connection(read_size=): pyserial's read(n) waits for n bytes (or its
+                    # 50-ms timeout), so a small n hands each message over sooner
 HALF = (FRAME_SIZE[0] // 2, FRAME_SIZE[1] // 2)
 
 
@@ -64,12 +67,12 @@ class PawStream:
         self._frames = queue.Queue(max_frames)
         self._audio = queue.Queue(max_audio)
         self.frame_size = None
-        self.status = None                  # newest status message fields
+        self.status = None                  # newest status message fields (the paw's counters)
         self.received_frames = 0
         self.dropped_frames = 0
         self.dropped_audio = 0
         self.error = None
-        self.clock = ClockMap(bucket_s=0.5, buckets=120)
+        self.clock = ClockMap()
         self._session = None
         self._warm_at = None
         self.warmup = warmup_s
@@ -112,7 +115,6 @@ class PawStream:
         return self.conn.stats.as_dict()
 
     def request_clip(self):
-        from tools.pawlink.protocol import P
         return self.conn.request(P.REQ_AUDIO_CLIP)
 
     def _put(self, q, item, counter):
@@ -141,13 +143,16 @@ class PawStream:
                     self._session = msg.session         # the paw restarted, or warm-up ended
                     self._warm_at = self._warm_at if arrival < self._warm_at else 0
                     self.clock.reset()
+                    with self._lock:
+                        self._minima.clear()
+                        self._bucket = None
                 self.clock.update(msg.t_device_us, arrival)
                 t_host = self.clock.to_host(msg.t_device_us)
                 self._envelope(arrival, t_host)
                 if msg.kind == "frame":
                     self.received_frames += 1
                     self.frame_size = (msg.width, msg.height)
-                    item = (t_host, msg.t_device_us, msg.index,
+                    item = (t_host, msg.t_device_us, arrival, msg.index,
                             frame_image(msg.width, msg.height, msg.pixels))
                     self._put(self._frames, item, "dropped_frames")
                 elif msg.kind == "audio_clip":
@@ -160,8 +165,8 @@ class PawStream:
             if not self._stop.is_set():
                 self.error = exc
         finally:
-            self._frames.put(None)
-            self._audio.put(None)
+            self._put(self._frames, None, "dropped_frames")
+            self._put(self._audio, None, "dropped_audio")
 
     def _drain(self, q, timeout):
         while True:
@@ -179,13 +184,14 @@ class PawStream:
             yield item
 
     def frames(self, timeout=0.5):
-        """Yield ``(t_host, index, gray, t_device_us)`` until the link ends; None while idle."""
+        """Yield ``(t_host, index, gray, t_device_us, t_arrival)`` until the link ends (None
+        while idle); ``t_arrival`` is when the frame's last byte was read."""
         for item in self._drain(self._frames, timeout):
             if isinstance(item, str):
                 yield None
             else:
-                t_host, t_device_us, index, gray = item
-                yield t_host, index, gray, t_device_us
+                t_host, t_device_us, t_arrival, index, gray = item
+                yield t_host, index, gray, t_device_us, t_arrival
 
     def audio(self, timeout=0.5):
         """Yield ``(first_sample_t_us, rate, int16 samples)``; None while nothing arrives."""

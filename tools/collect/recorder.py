@@ -15,9 +15,11 @@ back onto a rotation, as good as a slerp for the few degrees between two pose im
 taken from the nearest within ``pose_tolerance_s``; the force is rotated into the paw frame and
 the row written through ``tools.dataset.DatasetWriter``. Frames of the first ``settle_s`` (while
 the link's clock fit has seen too little to be trusted) are skipped, and so is a frame whose
-mapped time does not come after the previous row's (the fit stepped back), both counted. Everything is flushed every second, so
-a crash or an unplugged cable loses at most the last second. ``rig.csv`` beside the dataset
-keeps each row's paw frame index, device time and the gaps it was interpolated over.
+mapped time does not come after the previous row's (the fit stepped back), both counted.
+Everything is flushed every second, so a crash or an unplugged cable loses at most the last
+second. ``rig.csv`` beside the dataset
+keeps each row's paw frame index, device time, how late its last byte arrived after the
+mapped capture time, and the gaps it was interpolated over.
 
 Error estimates (the summary): ``sync_error_us`` adds in quadrature the link clock fit's error
 (``clock_error()``, e.g. ``PawStream.sync_error_us``) and half the force sample gap (95th
@@ -37,7 +39,8 @@ from tools.collect.sync import RollingSeries
 
 PUBLISHED_RANGES = {"fx": (-66, 75), "fy": (-92, 80), "fz": (2, 133),
                     "roll": (-50, 50), "pitch": (-40, 40), "yaw": (-180, 180)}
-RIG_COLUMNS = ("frame", "paw_index", "t_device_us", "saturated", "force_gap_ms", "pose_gap_ms")
+RIG_COLUMNS = ("frame", "paw_index", "t_device_us", "late_ms", "saturated", "force_gap_ms",
+               "pose_gap_ms")
 
 
 def project_rotation(M):
@@ -79,7 +82,8 @@ class Counters:
 class Recorder:
     """Join paw frames, force and pose into dataset rows.
 
-    ``frames`` yields ``(t_host, index, gray (160, 240)[, t_device_us])`` or None while idle.
+    ``frames`` yields ``(t_host, index, gray (160, 240)[, t_device_us, t_arrival])`` or None
+    while idle (``tools.collect.paw.PawStream.frames``).
     """
 
     def __init__(self, writer, frames, sensor, camera, pose, clock_error=lambda: 0.0,
@@ -102,8 +106,8 @@ class Recorder:
         self.error = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
-        self._threads = [threading.Thread(target=self._guard, args=(self._read_force,), daemon=True),
-                         threading.Thread(target=self._guard, args=(self._read_pose,), daemon=True)]
+        self._threads = [threading.Thread(target=self._guard, args=(loop,), daemon=True)
+                         for loop in (self._read_force, self._read_pose)]
         self.ranges = {k: [np.inf, -np.inf] for k in PUBLISHED_RANGES}
         self.last_force = np.full(3, np.nan)
         self.last_markers = 0               # markers seen in the newest pose image
@@ -183,7 +187,7 @@ class Recorder:
             return None, None
         return R.reshape(3, 3), 2 * abs(dt)
 
-    def _row(self, t_host, index, gray, t_device_us):
+    def _row(self, t_host, index, gray, t_device_us=None, t_arrival=None):
         c = self.counters
         if t_host <= self._last_t:          # the clock fit moved back: keep t_us increasing
             c.clock_steps += 1
@@ -205,6 +209,7 @@ class Recorder:
         name = self.writer.add_frame(int(round(t_host * 1e6)), gray, f[0], f[1], f[2],
                                      roll, pitch, yaw)
         self._rig.writerow([name, index, "" if t_device_us is None else int(t_device_us),
+                            "" if t_arrival is None else "%.3f" % ((t_arrival - t_host) * 1e3),
                             int(saturated), "%.3f" % (gap * 1e3), "%.3f" % (pose_gap * 1e3)])
         c.written += 1
         self._last_t = t_host
@@ -245,7 +250,6 @@ class Recorder:
                 if self._stop.is_set():
                     break
                 if item is not None:
-                    t_host, index, gray = item[:3]
                     self.counters.frames_in += 1
                     settled = settled or self.monotonic() + self.settle
                     if self.monotonic() < settled:
@@ -254,7 +258,7 @@ class Recorder:
                         self.counters.paused += 1
                     else:
                         written = self.counters.written
-                        self._row(t_host, index, gray, item[3] if len(item) > 3 else None)
+                        self._row(*item)
                         if on_row and self.counters.written > written:
                             on_row(self)
                 now = self.monotonic()

@@ -12,7 +12,8 @@ Status line fields (force recording; docs/collect.md):
 - ``F/T``: force/torque samples per second; ``pose``: pose images per second and how many of
   the two markers the newest one showed;
 - ``drop``: frames dropped for no pose (both markers not seen near the frame's time), no force
-  (no F/T samples around it), and on the link (incomplete images, lost messages, a full queue);
+  (no F/T samples around it), on the link (incomplete images, lost messages, a full queue), and
+  on the paw (camera frames its loop missed, from its status message: the link's frame rate);
 - ``F``: the newest row's force in the paw frame (N); ``sync``: the sync error estimate (ms);
 - ``sat``: rows whose force/torque sample was beyond the transducer's rated range.
 """
@@ -37,6 +38,7 @@ class Keys:
         self.on_pause, self.on_quit = on_pause, on_quit
         self._stop = threading.Event()
         self._saved = None
+        self._thread = threading.Thread(target=self._run, daemon=True)
         self.active = hasattr(self.stream, "isatty") and self.stream.isatty()
         if self.active:
             import termios
@@ -44,7 +46,7 @@ class Keys:
             fd = self.stream.fileno()
             self._saved = termios.tcgetattr(fd)
             tty.setcbreak(fd)
-            threading.Thread(target=self._run, daemon=True).start()
+            self._thread.start()
 
     def _run(self):
         fd = self.stream.fileno()
@@ -60,6 +62,8 @@ class Keys:
 
     def close(self):
         self._stop.set()
+        if self.active:
+            self._thread.join(timeout=1)
         if self._saved is not None:
             import termios
             termios.tcsetattr(self.stream.fileno(), termios.TCSADRAIN, self._saved)
@@ -85,18 +89,14 @@ def force_status(rec, paw, rates):
     r = rates(paw=paw.received_frames, ft=c.ft_samples, pose=c.pose_images)
     link = paw.link_stats()
     link_drops = link["incomplete"] + link["lost"] + paw.dropped_frames
+    on_paw = paw.status["frames_dropped"] if paw.status else 0
     f = rec.last_force
     text = ("paw %4.1f fps | rows %d | F/T %4.0f Hz | pose %4.1f fps, markers %d/2 | "
-            "drop pose %d force %d link %d | F (%5.1f, %5.1f, %5.1f) N | sync %.2f ms | sat %d"
-            % (r["paw"], c.written, r["ft"], r["pose"], rec.last_markers, c.no_pose,
-               c.no_force, link_drops, f[0], f[1], f[2], rec.sync_error_us() / 1e3, c.saturated))
+            "drop pose %d force %d link %d paw %d | F (%5.1f, %5.1f, %5.1f) N | sync %.2f ms | "
+            "sat %d" % (r["paw"], c.written, r["ft"], r["pose"], rec.last_markers, c.no_pose,
+                        c.no_force, link_drops, on_paw, f[0], f[1], f[2],
+                        rec.sync_error_us() / 1e3, c.saturated))
     return text + (" | PAUSED (p resumes)" if rec.paused.is_set() else "")
-
-
-def _controls(rec):
-    def quit_():
-        rec.stop()
-    return Keys(rec.toggle_pause, quit_)
 
 
 def record_force(paw, sensor, camera, pose, out, frames=None, seconds=None, manifest=None,
@@ -111,7 +111,7 @@ def record_force(paw, sensor, camera, pose, out, frames=None, seconds=None, mani
                    pose_tolerance_s=pose_tolerance_s)
     bar = tqdm(total=frames, desc="rows", unit="row", disable=not progress, dynamic_ncols=True)
     rates = Rates()
-    keys = _controls(rec) if progress else None
+    keys = Keys(rec.toggle_pause, rec.stop) if progress else None
 
     def on_status(r):
         bar.set_postfix_str(force_status(r, paw, rates), refresh=True)
@@ -185,5 +185,6 @@ def record_strikes(paw, terrain, out, strikes=None, seconds=None, request_every_
             keys.close()
         writer.close()
     return {"terrain": terrain, "clips": clips, "skipped_paused": skipped,
-            "impacts": seg.onsets, "gaps": seg.gaps, "gap_samples": seg.gap_samples,
+            "impacts": seg.onsets, "cut": seg.cut, "gaps": seg.gaps,
+            "gap_samples": seg.gap_samples,
             "link": dict(paw.link_stats(), queue_dropped=paw.dropped_audio)}

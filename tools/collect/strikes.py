@@ -9,12 +9,15 @@ Stitching: the collection firmware sends audio either as every 512-sample block 
 "stream"``) or as overlapping 480-ms clips on request. Both start on a block boundary, so a
 chunk's first sample number is its device time rounded to whole blocks (32 ms) from the first
 chunk: the stamps' jitter (the callback's scheduling delay) does not move samples. Overlaps are
-skipped; a gap (lost chunks) is counted and the detector restarts after it, so no clip spans one.
+skipped; a gap (lost chunks) is counted, and no clip spans one.
 
 Segmentation: ``board/lib/detector.py`` (loaded through ``host_emulator.boardlib``, with the
 default settings of ``board/lib/paw_config.py``) scans the stitched stream block by block, as
 on the paw. Each onset gives a clip of ``clip_s`` seconds starting ``pre_s`` before it, like the
-virtual paw's clips (one impact, at 0.2-0.6 s), once all its samples are in.
+virtual paw's clips (one impact, at 0.2-0.6 s), once all its samples are in. Next to a gap the
+clip slides (it starts after the gap, or ends before it) as long as at least ``min_pre_s``
+precede the onset (the detector needs a quiet lead-in to find it again) and ``min_post_s``
+(the longest impact sound) follow it; otherwise the strike is counted in ``cut``.
 """
 import os
 
@@ -39,28 +42,27 @@ def firmware_detector(settings=None):
 class StrikeSegmenter:
     """Stitched audio -> (1-s int16 clip, info) per detected impact."""
 
-    def __init__(self, clip_s=1.0, pre_s=0.3, detector_settings=None, keep_s=4.0):
+    def __init__(self, clip_s=1.0, pre_s=0.3, min_pre_s=0.1, min_post_s=0.25,
+                 detector_settings=None, keep_s=4.0):
         from host_emulator.openmv.ulab import numpy as unp
         self._unp = unp
-        self.settings = detector_settings
+        self.detector = firmware_detector(detector_settings)
         self.clip = int(clip_s * RATE)
         self.pre = int(pre_s * RATE)
+        self.min_pre = int(min_pre_s * RATE)
+        self.min_post = int(min_post_s * RATE)
         self.keep = int(keep_s * RATE)
         self.t0_us = None
         self.next = None                # absolute number of the next sample expected
-        self.base = 0                   # absolute number of buf[0]
+        self.base = 0                   # absolute number of buf[0]; no gap after it
         self.buf = np.zeros(0, np.int16)
         self.scanned = 0                # absolute number of the next sample to detect on
-        self.pending = []               # (onset, clip start) of clips not complete yet
+        self.pending = []               # onsets whose clip is not complete yet
         self.onsets = 0
+        self.cut = 0
         self.gaps = 0
         self.gap_samples = 0
         self.duplicates = 0
-        self._restart()
-
-    def _restart(self):
-        self.detector = firmware_detector(self.settings)
-        self.pending = []
 
     def _first_sample(self, first_t_us, rate):
         if rate != RATE:
@@ -79,15 +81,29 @@ class StrikeSegmenter:
         if start + len(samples) <= self.next:
             self.duplicates += 1
             return []
-        if start > self.next:                         # lost audio: do not stitch across it
+        out = []
+        if start > self.next:                         # lost audio: no clip spans it
             self.gaps += 1
             self.gap_samples += start - self.next
+            out = [self._cut(onset, self.next - self.clip) for onset in self.pending]
+            out = [c for c in out if c is not None]
+            self.pending = []
             self.buf = np.zeros(0, np.int16)
             self.base = self.scanned = self.next = start
-            self._restart()
         self.buf = np.concatenate([self.buf, samples[self.next - start:]])
         self.next = start + len(samples)
-        return self._scan()
+        return out + self._scan()
+
+    def _cut(self, onset, start):
+        """The clip for ``onset`` starting at ``start`` if it fits the rules, else None."""
+        start = max(start, self.base)
+        if onset - start < self.min_pre or start + self.clip - onset < self.min_post or \
+                start + self.clip > self.next:
+            self.cut += 1
+            return None
+        i = start - self.base
+        t_us = int(self.t0_us + onset * 1e6 / RATE)
+        return self.buf[i:i + self.clip].copy(), {"onset": int(onset - start), "t_us": t_us}
 
     def _scan(self):
         unp = self._unp
@@ -98,16 +114,15 @@ class StrikeSegmenter:
             onset = self.detector.process(block, self.scanned)
             if onset >= 0:
                 self.onsets += 1
-                self.pending.append((onset, max(self.base, onset - self.pre)))
+                self.pending.append(onset)
             self.scanned += BLOCK
         out = []
-        while self.pending and self.pending[0][1] + self.clip <= self.next:
-            onset, start = self.pending.pop(0)
-            i = start - self.base
-            clip = self.buf[i:i + self.clip]
-            t_us = int(self.t0_us + onset * 1e6 / RATE)
-            out.append((clip.copy(), {"onset": int(onset - start), "t_us": t_us}))
-        horizon = min([self.scanned] + [start for _, start in self.pending]) - self.keep
+        while self.pending and max(self.base, self.pending[0] - self.pre) + self.clip <= self.next:
+            onset = self.pending.pop(0)
+            clip = self._cut(onset, onset - self.pre)
+            if clip is not None:
+                out.append(clip)
+        horizon = min([self.scanned] + [o - self.pre for o in self.pending]) - self.keep
         if horizon > self.base:
             self.buf = self.buf[horizon - self.base:]
             self.base = horizon

@@ -34,8 +34,8 @@ def _args(argv):
         s.add_argument("--other-unit-frames", type=int, default=2000,
                        help="frames of another virtual unit for the cross-unit and calibration figures (0: skip)")
         s.add_argument("--calib-frames", type=int, default=400)
-        s.add_argument("--table1-epochs", type=int, default=25,
-                       help="epoch cap for the other Table I structures (0: skip them)")
+        s.add_argument("--table1-epochs", type=int, default=120,
+                       help="epoch cap for the other Table I structures (default: as the shipped one; 0: skip them)")
         s.add_argument("--no-int8", action="store_true")
     g = sub.add_parser("grid", help="full hyper-parameter searches with their cost")
     g.add_argument("--data", default="data/virtual")
@@ -111,6 +111,7 @@ def run_train(a):
         seconds["force export"] = stage()
         stage = pipeline.timer()
         fig["table_i"] = pipeline.table_i(x, y, parts, fig, a.seed, a.table1_epochs, a.data, ds)
+        fig["table_i_epochs"] = a.table1_epochs
         seconds["table I"] = stage()
         if a.other_unit_frames:
             stage = pipeline.timer()

@@ -210,7 +210,7 @@ def table_i(x, y, parts, chosen, seed, epochs, root, ds):
         elif epochs:
             if size not in inputs:
                 inputs[size] = force_data(ds, root, size)[0]
-            fig = train_force(inputs[size], y, parts, config, seed, epochs=epochs, patience=8)[2]
+            fig = train_force(inputs[size], y, parts, config, seed, epochs=epochs)[2]
         else:
             continue
         fig["published"] = [mae, us, params]
@@ -314,7 +314,7 @@ def run_grid(ds, root, reports_dir, seed, epochs, quick, task):
                 inputs[size], y, _ = force_data(ds, root, size)
                 parts = split(len(y), seed)
             t = timer()
-            fig = train_force(inputs[size], y, parts, config, seed, epochs=epochs, patience=8)[2]
+            fig = train_force(inputs[size], y, parts, config, seed, epochs=epochs)[2]
             fig["seconds"] = t()
             rows.append(fig)
         rows.sort(key=lambda r: r["val_nmae"])

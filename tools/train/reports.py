@@ -163,8 +163,9 @@ def force_section(f):
              "problem is, not the accuracy of a real sole.", "",
              "### Table I (structures of the published grid)", "",
              table_i(f["table_i"]), "",
-             "Rows other than the shipped one (#8) are trained with an epoch cap (see `--table1-epochs`); "
-             "`make grid` trains the whole grid. Row 1's published parameter count (40,138) does not "
+             "Every row is trained on this dataset as the shipped one (#8) is, with an epoch cap of %s "
+             "and early stopping; `make grid` searches the whole grid (all widths, dropout, L2). Row 1's "
+             "published parameter count (40,138) does not " % f.get("table_i_epochs", "-") +
              "match its structure (40,183 counted as Keras does, BN included), presumably a typo.", "",
              "Estimated inference time is the emulator's cost model (`CostModel.tflm(macs)`: "
              "%.0f us fixed + %.3f us per MAC, BN folded), an estimate, not a measurement; the "

@@ -31,8 +31,22 @@ _pyfloat = type(1.0)
 _bmax, _bmin, _bsum = max, min, sum
 
 
+#: Zero arrays to slice new storage from: ``array(code, bytearray(k))`` would hold a second,
+#: temporary k-byte copy, where ulab's ``m_new0`` makes one buffer. Made once, at import, so
+#: they count with the stand-ins.
+_ZERO_BYTES = 2048
+_ZEROS = {}
+for _c in ("B", "b", "H", "h", "f"):
+    _ZEROS[_c] = _typed(_c, bytearray(_ZERO_BYTES))
+del _c
+
+
 def _buffer(dtype, n):
-    return _typed(_CODE[dtype], bytearray(_SIZE[dtype] * n))
+    """Zeroed typed storage of n elements, one heap allocation of n items (as ulab)."""
+    code = _CODE[dtype]
+    if _SIZE[dtype] * n <= _ZERO_BYTES:
+        return _ZEROS[code][:n]
+    return _typed(code, bytearray(_SIZE[dtype] * n))
 
 
 def _contig(shape):
@@ -264,6 +278,29 @@ class ndarray:
 
     def __pow__(self, o):
         return self._binary(o, _pow)
+
+    def _inplace(self, other, op):
+        """``a += b``, ``a -= b``: written into ``a`` in its dtype, nothing allocated (as ulab).
+        The unix port dispatches only ``__iadd__``/``__isub__`` to Python classes
+        (``MICROPY_PY_ALL_INPLACE_SPECIAL_METHODS`` is off), so ``*=`` and ``/=`` fall back to
+        a new array here: more heap than ulab, never less."""
+        d = self._d
+        if isinstance(other, ndarray):
+            if other.shape != self.shape:
+                raise ValueError("operands could not be broadcast together")
+            src = other._d
+            for k, j in zip(self._offsets(), other._offsets()):
+                d[k] = op(d[k], src[j])
+        else:
+            for k in self._offsets():
+                d[k] = op(d[k], other)
+        return self
+
+    def __iadd__(self, o):
+        return self._inplace(o, _add)
+
+    def __isub__(self, o):
+        return self._inplace(o, _sub)
 
     def __neg__(self):
         return self._binary(-1, _mul)
