@@ -123,15 +123,11 @@ def test_an_unusable_device_stops_with_one_line_naming_it(tmp_path, capsys, netf
 
 @needs_shared
 def test_a_missing_daq_driver_is_named(tmp_path, capsys):
-    try:
-        import nidaqmx  # noqa: F401
-        pytest.skip("nidaqmx is installed here")
-    except ImportError:
-        pass
+    """nidaqmx is in the venv, NI's NI-DAQmx driver is not: the error names the device."""
     assert _force(tmp_path, **{"--netft": None, "--daq": "Dev1",
                                "--cal": str(SHARED / "FT38684.cal")}) == 2
     err = capsys.readouterr().err
-    assert "NI DAQ Dev1: the nidaqmx package is not installed" in err
+    assert "NI DAQ Dev1: cannot open channels ai0:5" in err and "NI-DAQmx" in err
 
 
 def test_force_command_records_from_the_emulated_paw(tmp_path, capsys):

@@ -35,9 +35,10 @@ _bmax, _bmin, _bsum = max, min, sum
 #: temporary k-byte copy, where ulab's ``m_new0`` makes one buffer. Made once, at import, so
 #: they count with the stand-ins.
 _ZERO_BYTES = 2048
-_ZEROS = {}
-for _c in ("B", "b", "H", "h", "f"):
-    _ZEROS[_c] = _typed(_c, bytearray(_ZERO_BYTES))
+_ZEROS = {"B": _typed("B", bytearray(_ZERO_BYTES))}
+for _c in ("b", "H", "h", "f"):
+    _ZEROS[_c] = _typed(_c, _ZEROS["B"][:0])     # typed, empty: grown below without a copy
+    _ZEROS[_c].extend(_ZEROS["B"])
 del _c
 
 
