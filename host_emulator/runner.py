@@ -60,40 +60,71 @@ def stage_flash(dest):
 
 
 class PtyBridge:
-    """USB_VCP as a pseudo-terminal; survives the client closing and reopening it."""
+    """USB_VCP as a pseudo-terminal, with the board's TX ring draining into it as the host reads.
+
+    The bridge is the serial port's flow-controlled ``link`` (``runtime.SerialPort``): the
+    board's bytes wait in a ``TX_BUFFER``-byte ring (the device side) and move into the pty
+    whenever it has room, so a slow host blocks the board's sends, as USB does, instead of
+    losing bytes. ``connected`` (DTR) is whether a client has the pty open: the bridge does not
+    hold the slave side, so the master reports a hang-up while nobody has it open. A client may
+    close and reopen the device during a run.
+    """
 
     def __init__(self, serial):
         self.serial = serial
-        self.master, self._slave = os.openpty()    # keeping the slave open avoids EIO on close
-        tty.setraw(self._slave)
+        self.master, slave = os.openpty()
+        tty.setraw(slave)                   # the settings outlive this descriptor
+        self.path = os.ttyname(slave)
+        os.close(slave)
         os.set_blocking(self.master, False)
-        self.path = os.ttyname(self._slave)
-        self.dropped = 0
+        self.capacity = serial.TX_BUFFER
+        self._ring = bytearray()
+        self._lock = threading.Lock()
+        self._poll = select.poll()
+        self._poll.register(self.master, select.POLLIN)
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._read, name="pty-reader", daemon=True)
+        self._thread = threading.Thread(target=self._run, name="pty-bridge", daemon=True)
         self._thread.start()
 
-    def sink(self, data, t_us):
-        view = memoryview(data)
-        while view:
-            try:
-                n = os.write(self.master, view)
-            except BlockingIOError:
-                self.dropped += len(view)     # nobody reads: the host-side buffer is full
-                return
-            view = view[n:]
+    @property
+    def connected(self):
+        return not any(ev & select.POLLHUP for _, ev in self._poll.poll(0))
 
-    def _read(self):
+    def room(self):
+        with self._lock:
+            self._flush()
+            return max(0, self.capacity - len(self._ring))
+
+    def sink(self, data, t_us):
+        with self._lock:
+            self._ring += data
+            self._flush()
+
+    def _flush(self):
+        while self._ring:
+            try:
+                n = os.write(self.master, self._ring)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:             # no client: the ring waits for one
+                return
+            del self._ring[:n]
+
+    def _run(self):
         while not self._stop.is_set():
-            ready, _, _ = select.select([self.master], [], [], 0.05)
-            if not ready:
+            pending = [self.master] if self._ring else []
+            readable, writable, _ = select.select([self.master], pending, [], 0.002)
+            if writable:
+                with self._lock:
+                    self._flush()
+            if not readable:
                 continue
             try:
                 data = os.read(self.master, 4096)
             except (BlockingIOError, InterruptedError):
                 continue
-            except OSError:
-                time.sleep(0.05)
+            except OSError:             # EIO: nobody has the pty open
+                time.sleep(0.005)
                 continue
             if data:
                 self.serial.feed(data)
@@ -102,7 +133,6 @@ class PtyBridge:
         self._stop.set()
         self._thread.join(timeout=1)
         os.close(self.master)
-        os.close(self._slave)
 
 
 def _is_project_main(script):
@@ -150,12 +180,14 @@ def run(script, firmware="4.4", seconds=None, flash=None, stimulus="constant", t
     if pty:
         bridge = PtyBridge(dev.serial)
         dev.serial.sinks.append(bridge.sink)
+        dev.serial.link = bridge
         closers.append(bridge.close)
-        sys.stderr.write("PTY %s\n" % bridge.path)
-        sys.stderr.flush()
     _feed_rx(dev, rx)
     board = boardlib.Board(flash, dev)
     exit_code, error = 0, None
+    if pty:
+        sys.stderr.write("PTY %s t0_monotonic=%.6f\n" % (bridge.path, dev.anchor()))
+        sys.stderr.flush()
     wall0 = time.perf_counter()
     try:
         board.run(script)
@@ -176,8 +208,6 @@ def run(script, firmware="4.4", seconds=None, flash=None, stimulus="constant", t
     if truth:
         write_truth(truth, dev.truth)
     summary = summarize(dev, wall)
-    if bridge is not None:
-        summary["pty_dropped_bytes"] = bridge.dropped
     if not quiet:
         if error:
             sys.stderr.write(error)
@@ -226,6 +256,7 @@ def summarize(dev, wall_s):
         "fb_peak_bytes": dev.fb.peak,
         "arena_bytes": st.get("arena_bytes"),
         "serial_tx_bytes": dev.serial.tx_bytes,
+        "serial_tx_lost_bytes": dev.serial.tx_lost,
         "serial_rx_bytes": dev.serial.rx_bytes,
     }
 

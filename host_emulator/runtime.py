@@ -34,8 +34,10 @@ Contract used by the module shims (keep it stable):
   code first imports the module (``sensor`` raises there when no camera is detected).
 - ``dev.stimulus`` -> the stimulus source (``host_emulator.stimulus``): ``frame(index, t_us)``,
   ``audio(start_sample, n)``, ``truth_row(index, t_us)``, ``impacts()``.
-- ``dev.serial`` -> :class:`SerialPort`, the USB CDC / UART byte stream (``write``, ``take``,
-  ``available``; host-side ``feed``).
+- ``dev.serial`` -> :class:`SerialPort`, the USB CDC / UART byte stream (``queue`` with a
+  timeout, ``write`` as stdout does, ``emit`` without flow control, ``take``, ``available``;
+  host-side ``feed``; ``link`` for a flow-controlled host such as the pty).
+- ``dev.anchor(wall0)`` -> pin device time 0 of a realtime run to a ``time.monotonic()`` reading.
 - ``dev.print(*args)`` -> text the firmware itself prints (``mem_info``, sensor warnings): it goes
   where board ``print`` goes (host stdout and, as on the board, the USB serial stream).
 - ``dev.flash_path(path)`` -> host path of a board path (``/x`` is the flash root, relative paths
@@ -196,26 +198,89 @@ class FrameBufferModel:
 class SerialPort:
     """The board's serial byte stream (USB CDC; UART writes join it).
 
-    ``write(data)`` hands every byte to the sinks ``sink(data, t_us)`` (serial log, in-process
-    tools, the pty). Host bytes arrive with ``feed(data)`` (thread-safe: the pty reader thread
-    calls it) and board code reads them with ``take(n)``.
+    Bytes the board sends go to the sinks ``sink(data, t_us)`` (serial log, in-process tools,
+    the pty). Host bytes arrive with ``feed(data)`` (thread-safe: the pty reader thread calls
+    it) and board code reads them with ``take(n)``.
+
+    Transmit side as on stm32 (``ports/stm32/usbd_cdc_interface.c``): with no ``link`` the host
+    takes every byte at once. A flow-controlled ``link`` (the pty bridge) has ``room()``, the free
+    space of the device's TX ring (``TX_BUFFER`` bytes, ``MICROPY_HW_USB_CDC_TX_DATA_SIZE`` of
+    the Nicla Vision board config), and ``connected`` (DTR: a host has the port open).
+
+    - ``queue(data, timeout_ms)`` is ``usbd_cdc_tx``: it waits while the host is disconnected or
+      the ring is full, the timeout restarting with every byte queued, and returns the count.
+    - ``write(data)`` is ``usbd_cdc_tx_always`` (stdout, and ``USB_VCP.write`` while the port is
+      attached to the REPL): connected, it waits up to 500 ms for room, then (or at once when
+      disconnected) the rolling buffer overwrites what was not sent. The emulator drops the
+      bytes that do not fit instead and counts them in ``tx_lost``.
+    - ``emit(data)`` bypasses flow control (UART bytes, which have their own wire).
     """
+
+    TX_BUFFER = 1024
+    ALWAYS_WAIT_MS = 500
+    POLL_US = 125               # a USB high-speed microframe: how often the host takes data
 
     def __init__(self, device):
         self._device = device
         self.sinks = []
+        self.link = None
         self.rx = bytearray()
         self._incoming = collections.deque()
         self.tx_bytes = 0
+        self.tx_lost = 0
         self.rx_bytes = 0
-        self.connected = True       # DTR as seen by USB_VCP.isconnected()
+        self._connected = True
 
-    def write(self, data):
+    @property
+    def connected(self):
+        """DTR as seen by USB_VCP.isconnected()."""
+        return self._connected if self.link is None else self.link.connected
+
+    @connected.setter
+    def connected(self, value):
+        self._connected = bool(value)
+
+    def room(self):
+        """Bytes the TX ring takes now (0 while the host is disconnected)."""
+        if self.link is None:
+            return sys.maxsize if self._connected else 0
+        return self.link.room() if self.link.connected else 0
+
+    def emit(self, data):
         data = bytes(data)
         self.tx_bytes += len(data)
         t_us = self._device.now_us()
         for sink in self.sinks:
             sink(data, t_us)
+        return len(data)
+
+    def queue(self, data, timeout_ms):
+        """Queue bytes, waiting for room (virtual time); return how many were queued."""
+        data = bytes(data)
+        dev = self._device
+        sent, deadline = 0, None
+        while sent < len(data):
+            room = self.room()
+            if room > 0:
+                k = min(room, len(data) - sent)
+                self.emit(data[sent:sent + k])
+                sent += k
+                deadline = None
+                continue
+            if timeout_ms <= 0:
+                break
+            if deadline is None:
+                deadline = dev.now_us() + timeout_ms * 1000
+            if dev.now_us() >= deadline:
+                break
+            dev.wait_for(lambda: self.room() > 0, min(deadline, dev.now_us() + self.POLL_US))
+        return sent
+
+    def write(self, data):
+        """``usbd_cdc_tx_always``: returns len(data); what does not fit is lost (counted)."""
+        data = bytes(data)
+        sent = self.queue(data, self.ALWAYS_WAIT_MS if self.connected else 0)
+        self.tx_lost += len(data) - sent
         return len(data)
 
     def feed(self, data):
@@ -380,11 +445,17 @@ class Device:
             nxt = min(nxt, self._pace_at)
         self._next = nxt
 
+    def anchor(self, wall0=None):
+        """Pin device time 0 of a realtime run to ``time.monotonic()`` reading ``wall0`` (now
+        by default) and return it: the device clock then never runs ahead of wall0 + t."""
+        self._wall0 = time.monotonic() - self._t / 1e6 if wall0 is None else wall0
+        return self._wall0
+
     def _pace(self):
-        """Sleep until the wall clock has caught up with the virtual clock."""
+        """Sleep until the wall clock (``time.monotonic``) has caught up with the virtual clock."""
         if self._wall0 is None:
-            self._wall0 = time.perf_counter() - self._t / 1e6
-        ahead = self._t / 1e6 - (time.perf_counter() - self._wall0)
+            self.anchor()
+        ahead = self._t / 1e6 - (time.monotonic() - self._wall0)
         if ahead > 0:
             time.sleep(ahead)
         self._pace_at = self._t + self.PACE_US

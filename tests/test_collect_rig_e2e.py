@@ -7,13 +7,14 @@ The recording goes through the real code paths (Connection -> PawStream, NetFT, 
 Recorder, DatasetWriter; StrikeSegmenter for the audio) and is checked against the emulator's
 own truth file (``--truth``).
 
-Clocks: with ``--pty`` the emulator paces device time to the wall clock from the moment it prints
-``PTY /dev/pts/N`` (device time 0 is within ~0.5 ms after that line). The simulators map host
-time to device time from that instant, independently of the recorder's clock fit of the link,
-so the test measures the recorder's synchronisation instead of assuming it.
+Clocks: with ``--pty`` the emulator paces device time to the wall clock and prints, on its
+``PTY /dev/pts/N t0_monotonic=T`` line, the ``time.monotonic()`` reading T of device time 0.
+The simulators map host time to device time from T, independently of the recorder's clock fit
+of the link, so the test measures the recorder's synchronisation instead of assuming it.
 """
 import csv
 import json
+import re
 import subprocess
 import sys
 import threading
@@ -38,11 +39,11 @@ ROOT = Path(__file__).resolve().parents[1]
 SEED, TERRAIN = 5, "gravel"
 DEVICE_S = 16.0
 ROWS = 300
-# What no one-way method observes: device time 0 is 0.5 ms after the PTY line (whose reading
-# may wait for a busy CPU), and the link's own latency (1-ms pacing, chunk sends, pty wake-up).
-T0_ERROR_S = 0.005
+# What no one-way method observes: the link's own latency (1-ms pacing, chunk sends, pty
+# wake-up); device time 0 itself is known exactly (t0_monotonic).
+T0_ERROR_S = 0.003
 LAG_S = 0.010           # the emulator's clock lagging the wall clock by more: see _on_time
-FRAME = "half"     # full frames come in 38.5 kB bursts, beyond what the emulator's pty buffers
+FRAME = "half"     # 413 kB/s of frames: full ones (1.65 MB/s) would throttle the firmware's loop
 
 
 def _rotation(roll, pitch, yaw):
@@ -67,8 +68,10 @@ class SimRig:
         self.scene = scene()
         self.rng = np.random.default_rng(1)
         self.shown = []                     # truth (roll, pitch, yaw) of each image
+        self.ft_sent = []                   # (t_host of each F/T sample, how late it was sent)
 
     def wrench_at(self, t_host):
+        self.ft_sent.append((t_host, time.monotonic() - t_host))
         f = [np.interp(t_host, self.table_t, self.table_f[:, k]) for k in range(3)]
         return np.array(f + [0.0, 0.0, 0.0])
 
@@ -96,7 +99,7 @@ def _start_emulator(tmp_path):
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
     for line in proc.stderr:
         if line.startswith("PTY "):
-            t0 = time.monotonic()
+            t0 = float(re.search(r"t0_monotonic=([\d.]+)", line).group(1))
             break
     else:
         pytest.fail("the emulator did not print its PTY line: %s" % proc.stderr.read())
@@ -144,7 +147,8 @@ def record(tmp):
     paw.stop()
     assert proc.returncode == 0, "".join(tail)
     return {"summary": summary, "audio": audio, "t0": t0, "truth": _read_truth(truth_path),
-            "dir": tmp, "shown": sim_rig.shown, "walk": walk}
+            "dir": tmp, "shown": sim_rig.shown, "walk": walk,
+            "ft_sent": np.array(sim_rig.ft_sent)}
 
 
 @pytest.fixture(scope="module")
@@ -158,7 +162,7 @@ def _rig_rows(directory):
 
 
 def _on_time(run, t_dev, t_rec, late_ms):
-    """Rows recorded while the emulator kept up with real time.
+    """Rows recorded while the simulated world kept up with real time.
 
     On a busy machine the emulator can fall behind the wall clock for a while (its pacing then
     runs flat out until it catches up): its device clock lags, while the simulators keep showing
@@ -166,11 +170,18 @@ def _on_time(run, t_dev, t_rec, late_ms):
     stretches are left out of the accuracy checks. They are found independently of the
     recorder's fit: each frame's arrival (``late_ms`` after its mapped time) against the true
     capture time ``t0 + t_dev``; the fastest arrival within +-0.5 s of a row is the emulator's
-    lag there (plus the link's small latency).
+    lag there (plus the link's small latency). Likewise the simulated F/T box, a thread of this
+    process, can be starved and then sends its samples late (a real box never does): rows whose
+    time falls between a sample's true time and its late sending (more than ``LAG_S`` later than
+    the median), +-5 ms, are left out too.
     """
     lateness = (t_rec + late_ms / 1e3) - (run["t0"] + t_dev / 1e6)
     lag = np.array([lateness[np.abs(t_dev - t) <= 5e5].min() for t in t_dev])
-    return lag <= np.median(lag) + LAG_S
+    t_ft, ft_late = run["ft_sent"].T
+    late = ft_late > np.median(ft_late) + LAG_S
+    start, end = t_ft[late] - 0.005, t_ft[late] + ft_late[late] + 0.005
+    stale = ((t_rec[:, None] >= start) & (t_rec[:, None] <= end)).any(axis=1)
+    return (lag <= np.median(lag) + LAG_S) & ~stale
 
 
 def _joined(run):
@@ -186,7 +197,7 @@ def _joined(run):
     rec = np.column_stack([data.frames[k] for k in ("fx", "fy", "fz", "roll", "pitch", "yaw")])
     late_ms = np.array([float(r["late_ms"]) for r in rig])
     keep = _on_time(run, t_dev, data.frames["t_us"] / 1e6, late_ms)
-    assert keep.mean() >= 0.75, "the emulator lagged real time for %d of %d rows" % (
+    assert keep.mean() >= 0.75, "the emulator or F/T box lagged real time for %d of %d rows" % (
         np.sum(~keep), len(keep))
     return data.frames["t_us"][keep] / 1e6, t_dev[keep], rec[keep], v_truth[j[keep]], j[keep]
 

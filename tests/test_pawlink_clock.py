@@ -67,3 +67,44 @@ def test_first_samples_give_a_usable_offset():
     assert clock.to_host(1_000_000) == pytest.approx(500.010, abs=2e-3)
     clock.reset()
     assert not clock.ready
+
+
+def _feed(clock, seconds, start_s=0.0, delay=lambda t: 2e-4, drift_ppm=30.0):
+    """43 Hz arrivals from device second start_s on; returns the last (device_us, true host)."""
+    for k in range(int(seconds * RATE_HZ)):
+        t = start_s + k / RATE_HZ
+        d = 3_000_000_000 + int(t * 1e6)
+        true_host = OFFSET_S + d * 1e-6 * (1 + drift_ppm * 1e-6)
+        clock.update(d, true_host + delay(t))
+    return d, true_host
+
+
+def test_a_stall_in_the_open_bucket_leaves_the_fit_alone():
+    """Arrivals held up 300 ms at the start of a bucket: their minimum is no minimum yet."""
+    clock = ClockMap()
+    _feed(clock, 20.03)                 # through t = 20.0 s, the first arrival of bucket 10
+    before = (clock.drift_ppm, clock.to_host(3_000_000_000 + 20_000_000))
+    t0 = 861 / RATE_HZ
+    d, h = _feed(clock, 0.5, start_s=t0, delay=lambda t: 0.3 + (t0 + 0.5 - t))   # the stall
+    assert (clock.drift_ppm, clock.to_host(3_000_000_000 + 20_000_000)) == before
+    assert clock.drift_ppm == pytest.approx(30.0, abs=1.0)
+    assert abs(clock.to_host(d) - (h + 2e-4)) < 50e-6     # on the 0.2-ms minimum-delay path
+
+
+def test_drift_is_zero_until_enough_buckets_are_closed():
+    clock = ClockMap(bucket_s=2.0, min_buckets=3)
+    _feed(clock, 5.9, drift_ppm=100.0)                  # buckets 0 and 1 closed, 2 open
+    assert clock.drift_ppm == 0.0
+    _feed(clock, 2.1, start_s=5.9, drift_ppm=100.0)     # bucket 2 closes
+    assert clock.drift_ppm == pytest.approx(100.0, abs=2.0)
+
+
+def test_an_implausible_drift_is_clamped_to_the_crystal_range():
+    """2000 ppm between two clocks is no crystal: the slope stops at 500 ppm, and the offset
+    is refitted under that slope."""
+    clock = ClockMap(max_drift_ppm=500.0)
+    d, h = _feed(clock, 30.0, drift_ppm=2000.0)
+    assert clock.drift_ppm == pytest.approx(500.0)
+    assert abs(clock.to_host(d) - h) < 30 * 1500e-6
+    with pytest.raises(ValueError, match="min_buckets"):
+        ClockMap(min_buckets=1)

@@ -177,3 +177,36 @@ def test_recording_matches_the_serial_log_message_for_message(emulator, tmp_path
         assert r.ros_msg.header.frame_id == "lf_foot" and w.torque.z == 0.0
         stamp = r.ros_msg.header.stamp.sec + r.ros_msg.header.stamp.nanosec * 1e-9
         assert math.isclose(stamp, r.log_time_ns * 1e-9, abs_tol=1e-6)
+
+
+def test_full_frames_cross_the_pty_without_loss(tmp_path):
+    """Collection mode with full 240x160 frames (38.6 kB each): the link throttles the firmware
+    (the TX ring fills, the send waits) instead of losing bytes, so every frame after the hello
+    arrives complete and in sequence, at the rate the link sustains."""
+    reason = _missing()
+    if reason:
+        pytest.skip(reason)
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    runner.stage_flash(str(flash))
+    (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "full"}}')
+    proc = subprocess.Popen([PY, "-m", "host_emulator", "run", str(flash / "main.py"), "--flash",
+                             str(flash), "--pty", "--seconds", "8"],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = next(line for line in proc.stderr if line.startswith("PTY "))
+        conn = pawlink.Connection(line.split()[1], reconnect=False, clock=time.monotonic)
+        frames = []
+        for msg in conn.messages(duration=4):
+            if msg.kind == "frame":
+                frames.append((msg.seq, msg.index, msg.t_host, bytes(msg.pixels)))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    s = conn.stats
+    assert s.seq_gaps == 0 and s.crc_errors == 0 and s.incomplete == 0, s.as_dict()
+    assert all(len(px) == 240 * 160 for _, _, _, px in frames)
+    indices = [i for _, i, _, _ in frames]
+    assert indices == sorted(indices) and len(frames) >= 3 * 10        # >= 10 FPS over ~3 s

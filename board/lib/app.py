@@ -9,20 +9,27 @@ becomes a fault in the status message and the other task runs on; an exception i
 counted (``loop_errors``), reported, and the next pass starts. See docs/firmware.md.
 """
 import gc
-import time
 
-import omv
+# Compiling the modules below from .py leaves small live objects (bytecode, names) all over the
+# heap, so the big buffers App() makes afterwards (audio ring, MFCC tables, 4.6 TFLM arenas)
+# would find no hole large enough and go on top. This block, taken before those imports, is
+# given back just before the buffers are made: they then fill one unfragmented region.
+_reserve = bytearray(16 * 1024)
 
-import audio_ring
-import backend
-import detector
-import faults as F
-import force
-import paw_config
-import protocol
-import sidecar
-import terrain
-from link import Link
+import time  # noqa: E402 (after the reserve)
+
+import omv  # noqa: E402
+
+import audio_ring  # noqa: E402
+import backend  # noqa: E402
+import detector  # noqa: E402
+import faults as F  # noqa: E402
+import force  # noqa: E402
+import paw_config  # noqa: E402
+import protocol  # noqa: E402
+import sidecar  # noqa: E402
+import terrain  # noqa: E402
+from link import Link  # noqa: E402
 
 FW_VERSION = "1.0.0"
 HEAP_LOW = 16 * 1024
@@ -73,6 +80,9 @@ class App:
         self._blocks_seen = 0
         self._missed = 0
         d = cfg["detector"]
+        global _reserve
+        _reserve = None
+        gc.collect()
         self.ring = audio_ring.AudioRing(COLLECT_RING if self.collecting else RUN_RING)
         self.detector = detector.Detector(d["ratio"], d["min_level"], d["refractory_ms"],
                                           d["floor_ms"])

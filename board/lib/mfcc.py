@@ -109,7 +109,8 @@ class MFCC:
     """Averaged MFCCs of a window, fed one ``n_fft`` frame at a time.
 
     The tables (window, mel bank, DCT) and the accumulators are ndarrays made once; a frame
-    makes only the FFT's arrays and small temporaries, and squares them in place.
+    makes the windowed frame and the FFT's two arrays (n_fft floats each), then only
+    band-sized temporaries.
     """
 
     def __init__(self, features=None):
@@ -135,13 +136,11 @@ class MFCC:
     def add_frame(self, x):
         """Add the log-mel energies of one frame of ``n_fft`` samples."""
         re, im = np.fft.fft(x * self._win)
-        re *= re
-        im *= im
-        re += im                    # the power spectrum, in re
         e, firsts, offsets, w = self._energy, self._firsts, self._offsets, self._weights
-        for m in range(self.n_mels):
+        for m in range(self.n_mels):     # power of the band's bins only: small temporaries
             a, o, n = firsts[m], offsets[m], offsets[m + 1] - offsets[m]
-            e[m] = np.sum(re[a:a + n] * w[o:o + n])
+            r, i = re[a:a + n], im[a:a + n]
+            e[m] = np.sum((r * r + i * i) * w[o:o + n])
         self._sum += np.log10(np.maximum(e, AMIN))
         self.frames += 1
 

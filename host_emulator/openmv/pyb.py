@@ -108,7 +108,20 @@ class _Stream:
 
 
 class USB_VCP(_Stream):
-    """The USB CDC virtual COM port."""
+    """The USB CDC virtual COM port (transmit side: ``runtime.SerialPort``).
+
+    ``send(data, timeout=5000)`` is ``usbd_cdc_tx``: it waits while the host is disconnected or
+    the 1 kB TX ring is full (the timeout restarts with each byte queued) and returns the number
+    of bytes queued. ``write`` (``pyb_usb_vcp_write`` -> ``usbd_cdc_tx_flow``) depends on the
+    flow setting: USB_VCP(0) is attached to the REPL (``usb_vcp_init0``), so ``usbd_cdc_init``
+    clears CTS and ``write`` is ``usbd_cdc_tx_always``: it returns len(buf), waiting up to 500 ms
+    for room while connected and losing what does not fit. After ``init(flow=USB_VCP.CTS)`` it
+    queues only what fits now and returns that count, or None (EAGAIN) when nothing fits
+    (``ports/stm32/usb.c``, ``usbd_cdc_interface.c``). Each queued byte costs ``usb_byte_us``.
+    """
+
+    RTS = 1
+    CTS = 2
 
     def __init__(self, id=0):
         self._id = id
@@ -116,7 +129,12 @@ class USB_VCP(_Stream):
     def __repr__(self):
         return "USB_VCP()"
 
+    def _state(self):
+        return runtime.device().state.setdefault("usb_vcp", {"flow": 0})
+
     def init(self, *, flow=-1):
+        if flow != -1:
+            self._state()["flow"] = int(flow)
         return None
 
     def setinterrupt(self, chr):
@@ -133,15 +151,23 @@ class USB_VCP(_Stream):
 
     def send(self, data, *, timeout=5000):
         dev = runtime.device()
-        if not dev.serial.connected:
-            dev.wait_until(dev.now_us() + timeout * 1000)
-            return 0
         data = _as_bytes(data)
-        dev.charge(dev.cost.call_us + len(data) * dev.cost.usb_byte_us)
-        return dev.serial.write(data)
+        dev.charge(dev.cost.call_us)
+        n = dev.serial.queue(data, timeout)
+        dev.charge(n * dev.cost.usb_byte_us)
+        return n
 
     def write(self, buf):
-        return self.send(buf)
+        dev = runtime.device()
+        data = _as_bytes(buf)
+        dev.charge(dev.cost.call_us)
+        if self._state()["flow"] & self.CTS:
+            n = dev.serial.queue(data, 0)
+            dev.charge(n * dev.cost.usb_byte_us)
+            return n or None
+        dev.serial.write(data)
+        dev.charge(len(data) * dev.cost.usb_byte_us)
+        return len(data)
 
     def recv(self, data, *, timeout=5000):
         if isinstance(data, int):
@@ -183,7 +209,7 @@ class UART(_Stream):
         dev = runtime.device()
         data = _as_bytes(buf)
         dev.charge(dev.cost.call_us + len(data) * self._frame_bits * 1e6 / self._baud)
-        return dev.serial.write(data)
+        return dev.serial.emit(data)
 
     def writechar(self, char):
         self.write(bytes([char & 0xFF]))

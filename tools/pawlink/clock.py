@@ -10,14 +10,18 @@ the device clock is read off the *lower envelope* of the arrival times, not thei
 fit works like this:
 
 1. Arrivals are grouped into buckets of ``bucket_s`` device-seconds. A bucket keeps only its
-   minimum-delay sample (the smallest ``host - device_s``).
-2. The last ``buckets`` minima (a sliding window, 60 s by default) get a least-squares line:
-   its intercept is the offset, its slope the drift.
+   minimum-delay sample (the smallest ``host - device_s``). Only closed buckets count: the open
+   bucket's minimum is not a minimum yet (a stall at its start would tilt the line).
+2. The last ``buckets`` closed minima (a sliding window, 60 s by default) get a least-squares
+   line: its intercept is the offset, its slope the drift.
 3. Minima whose residual is more than 3 robust sigmas (and ``min_reject_us``) from the line are
    rejected, and the line is fitted again. This drops a bucket spent entirely in a stall, and a
    host clock step.
+4. The drift is clamped to +-``max_drift_ppm`` (crystal oscillators: +-500 ppm covers both
+   ends' tolerance and temperature); a clamped line keeps its slope and is refitted for offset.
 
-Until three buckets exist, the drift is taken as 0 and the offset is the running minimum. The
+Until ``min_buckets`` closed buckets exist, the drift is taken as 0 and the offset is the
+running minimum of every arrival so far. The
 mapping lands on the minimum-delay path. That path still contains the link's smallest one-way
 latency, which no one-way method can observe (about 0.1-1 ms over USB full speed).
 ``jitter_us`` is the robust spread (1.4826 MAD) of recent arrivals around the fit.
@@ -30,8 +34,13 @@ import statistics
 class ClockMap:
     """Online offset/drift estimate from (device_us, host_s) pairs; see the module docstring."""
 
-    def __init__(self, bucket_s=2.0, buckets=30, min_reject_us=200.0, recent=256):
+    def __init__(self, bucket_s=2.0, buckets=30, min_reject_us=200.0, recent=256, min_buckets=3,
+                 max_drift_ppm=500.0):
+        if min_buckets < 2:
+            raise ValueError("min_buckets=%r: a drift needs at least 2 buckets" % (min_buckets,))
         self.bucket_us = bucket_s * 1e6
+        self.min_buckets = min_buckets
+        self.max_drift = max_drift_ppm * 1e-6
         self.min_reject_s = min_reject_us * 1e-6
         self._minima = collections.deque(maxlen=buckets)
         self._recent = collections.deque(maxlen=recent)
@@ -96,7 +105,8 @@ class ClockMap:
         elif y < bucket[2]:
             bucket[1] = d
             bucket[2] = y
-            self._fit()
+            if len(self._minima) < self.min_buckets:
+                self._fit()
 
     def to_host(self, device_us):
         if self._d0 is None:
@@ -106,26 +116,28 @@ class ClockMap:
 
     # -- internals --------------------------------------------------------------------------
 
-    def _points(self):
-        pts = list(self._minima)
-        if self._bucket is not None:
-            pts.append((self._bucket[1], self._bucket[2]))
-        return pts
-
     def _fit(self):
-        pts = self._points()
-        if len(pts) < 3:
-            self._a, self._b = min(p[1] for p in pts), 0.0
+        pts = list(self._minima)
+        if len(pts) < self.min_buckets:
+            low = min(p[1] for p in pts) if pts else self._bucket[2]
+            self._a, self._b = min(low, self._bucket[2]), 0.0
             return
-        a, b = _line(pts)
+        a, b = self._line(pts)
         res = [y - (a + b * d) for d, y in pts]
         med = statistics.median(res)
         limit = max(3 * 1.4826 * statistics.median(abs(r - med) for r in res), self.min_reject_s)
         kept = [p for p, r in zip(pts, res) if abs(r - med) <= limit]
-        if 3 <= len(kept) < len(pts):
+        if self.min_buckets <= len(kept) < len(pts):
             self.rejected += len(pts) - len(kept)
-            a, b = _line(kept)
+            a, b = self._line(kept)
         self._a, self._b = a, b
+
+    def _line(self, pts):
+        a, b = _line(pts)
+        if abs(b) > self.max_drift:
+            b = max(-self.max_drift, min(self.max_drift, b))
+            a = sum(y - b * d for d, y in pts) / len(pts)
+        return a, b
 
     def _residuals(self):
         return [y - (self._a + self._b * d) for d, y in self._recent]

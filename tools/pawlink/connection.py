@@ -14,6 +14,12 @@ a restart, whose clock is fitted from scratch.
 
 Terrain messages also get ``t_impact_host``, the host time of the impact onset.
 
+Host times are readings of ``clock`` (default ``time.time``: wall time, what MCAP ``log_time``
+and ROS stamps carry); pass ``clock=time.monotonic`` to share a monotonic timeline with other
+sensors (the collection rig does). Each read takes what the port holds (at least one byte, at
+most ``read_size``), so a message is stamped as soon as its last byte is there: pyserial's
+``read(n)`` would wait for n bytes or its 50-ms timeout.
+
 Recorded logs (a regular file of raw link bytes, e.g. ``host_emulator run --serial-log``) are
 decoded as they are: no host arrival times, so ``t_host`` stays None. A log does not have to
 contain a hello.
@@ -40,13 +46,14 @@ class Connection:
     """Messages from one paw, with host times from an online clock fit."""
 
     def __init__(self, source, baudrate=921600, hello_timeout=5.0, reconnect=True,
-                 reconnect_timeout=None, read_size=4096):
+                 reconnect_timeout=None, read_size=4096, clock=time.time):
         self.source = str(source)
         self.baudrate = baudrate
         self.hello_timeout = hello_timeout
         self.reconnect = reconnect
         self.reconnect_timeout = reconnect_timeout
         self.read_size = read_size
+        self.host_clock = clock
         self.decoder = Decoder()
         self.clock = ClockMap()
         self.reconnects = 0
@@ -144,7 +151,7 @@ class Connection:
 
     def _read(self):
         try:
-            data = self._port.read(self.read_size)
+            data = self._port.read(min(self.read_size, max(1, self._port.in_waiting)))
         except (serial.SerialException, OSError):     # EIO, or the device node is gone
             if not self.reconnect or self._closed:
                 raise
@@ -152,7 +159,7 @@ class Connection:
             return []
         if not data:
             return []
-        host_s = time.time()
+        host_s = self.host_clock()
         msgs = self.decoder.feed(data)
         for msg in msgs:
             self._check_version(msg)

@@ -5,7 +5,8 @@ An ndarray keeps its elements in one typed buffer (``array.array``, or a ``uctyp
 heap as on the board, plus a Python object that is larger than ulab's C header. Semantics
 follow ulab 6.x as documented in ``openmv_api.md`` section 6: dtype codes are ints, same-dtype
 integer arithmetic wraps, slices are views, ``fft.fft`` returns ``(re, im)``, reductions
-without ``axis`` return Python numbers, only ``axis=None`` or one int axis.
+without ``axis`` return Python numbers, only ``axis=None`` or one int axis, ``+=``/``-=``
+write in place. A new array is one allocation of its elements, as ulab's.
 Numbers are computed in the unix port's double precision and stored as float32.
 """
 from array import array as _typed
@@ -35,10 +36,11 @@ _bmax, _bmin, _bsum = max, min, sum
 #: temporary k-byte copy, where ulab's ``m_new0`` makes one buffer. Made once, at import, so
 #: they count with the stand-ins.
 _ZERO_BYTES = 2048
-_ZEROS = {"B": _typed("B", bytearray(_ZERO_BYTES))}
-for _c in ("b", "H", "h", "f"):
-    _ZEROS[_c] = _typed(_c, _ZEROS["B"][:0])     # typed, empty: grown below without a copy
-    _ZEROS[_c].extend(_ZEROS["B"])
+_ZERO_SOURCE = bytearray(_ZERO_BYTES)           # kept: no hole is left behind
+_ZEROS = {}
+for _c in ("B", "b", "H", "h", "f"):
+    _ZEROS[_c] = _typed(_c)
+    _ZEROS[_c].extend(_ZERO_SOURCE)             # the bytes, reinterpreted: no temporary
 del _c
 
 
@@ -285,6 +287,9 @@ class ndarray:
         The unix port dispatches only ``__iadd__``/``__isub__`` to Python classes
         (``MICROPY_PY_ALL_INPLACE_SPECIAL_METHODS`` is off), so ``*=`` and ``/=`` fall back to
         a new array here: more heap than ulab, never less."""
+        if self.dtype != float and (isinstance(other, _pyfloat) or
+                                    isinstance(other, ndarray) and other.dtype == float):
+            raise TypeError("cannot cast output with casting rule")
         d = self._d
         if isinstance(other, ndarray):
             if other.shape != self.shape:
