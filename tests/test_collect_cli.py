@@ -181,7 +181,8 @@ def test_force_command_records_from_the_emulated_paw(tmp_path, capsys):
 
 def test_audio_command_stitches_requested_clips_from_the_emulated_paw(tmp_path, capsys):
     """``audio`` on the firmware's request mode: overlapping 480-ms clips, asked for every
-    0.4 s, stitched and segmented into labelled 1-s clips at the walk's footsteps."""
+    0.4 s, stitched and segmented into labelled 1-s clips at the walk's footsteps, appended
+    (``--append``) to an earlier force recording."""
     import subprocess
     import sys
     from host_emulator import runner
@@ -191,6 +192,9 @@ def test_audio_command_stitches_requested_clips_from_the_emulated_paw(tmp_path, 
     flash.mkdir()
     runner.stage_flash(str(flash))
     (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "half"}}')
+    with dataset.DatasetWriter(tmp_path / "out", {"source": "rig"}) as w:    # the force part
+        for k in range(2):
+            w.add_frame(1000 + k, np.full((160, 240), k, np.uint8), 0, 0, 50, 0, 0, 0)
     proc = subprocess.Popen([sys.executable, "-m", "host_emulator", "run", str(flash / "main.py"),
                              "--flash", str(flash), "--pty", "--seconds", "14",
                              "--stimulus", "virtual:walk,seed=4,terrain=sand"],
@@ -198,7 +202,7 @@ def test_audio_command_stitches_requested_clips_from_the_emulated_paw(tmp_path, 
     try:
         pty = next(line for line in proc.stderr if line.startswith("PTY ")).split()[1]
         code = main(["audio", "--paw", pty, "--terrain", "sand", "--out", str(tmp_path / "out"),
-                     "--strikes", "4", "--seconds", "11"])
+                     "--strikes", "4", "--seconds", "11", "--append"])
     finally:
         proc.kill()
         proc.wait()
@@ -206,6 +210,7 @@ def test_audio_command_stitches_requested_clips_from_the_emulated_paw(tmp_path, 
     assert code == 0, out
     data = dataset.load(tmp_path / "out")
     assert len(data.clips) >= 3 and {c["terrain"] for c in data.clips} == {"sand"}
+    assert len(data) == 2 and data.manifest["counts"]["clips"] == len(data.clips)
     impacts = [t for t, _, _ in make(seed=4, terrain="sand").gait.touchdowns(15e6)]
     for c in data.clips:     # device times of the onsets: the walk's footsteps
         assert min(abs(t - c["t_us"]) for t in impacts) < 20000

@@ -161,3 +161,44 @@ def test_malformed_dataset_names_file_and_field(tmp_path, name):
 def test_dataset_error_is_a_value_error():
     assert issubclass(DatasetError, ValueError)
     assert dataset.TERRAINS == dataset.Dataset.TERRAINS
+
+
+def test_append_adds_clips_to_a_force_recording(tmp_path):
+    """Strike clips of a later session join a force recording: one directory for training."""
+    frames, samples = _write(tmp_path, clips=("gravel",))
+    rng = np.random.default_rng(5)
+    new = [rng.integers(-3000, 3000, 16000).astype(np.int16) for _ in range(3)]
+    with DatasetWriter(tmp_path, {"source": "rig", "provenance": {"terrain": "sand"}},
+                       append=True) as w:
+        names = [w.add_clip(t, s, onset=4100, snr_db=9.0)
+                 for t, s in zip(("sand", "gravel", "sand"), new)]
+        img = rng.integers(0, 256, (160, 240), dtype=np.uint8)
+        w.add_frame(1000 + 23256 * 10, img, 1, 2, 3, 4, 5, 6)
+    assert names == ["clips/sand_0000.wav", "clips/gravel_0001.wav", "clips/sand_0001.wav"]
+    ds = load(tmp_path)
+    assert len(ds) == len(frames) + 1 and len(ds.clips) == 4
+    np.testing.assert_array_equal(ds.read_frames([len(frames)])[0], img)
+    np.testing.assert_array_equal(ds.read_clip(0), samples[0])
+    np.testing.assert_array_equal(ds.read_clip(3), new[2])
+    m = ds.manifest
+    assert m["counts"] == {"frames": 5, "clips": 4, "clips_per_terrain": {
+        "gravel": 2, "concrete": 0, "leaves": 0, "snow": 0, "sand": 2, "grass": 0}}
+    assert m["provenance"] == {"rig": "bench 1"} and (m["unit_seed"], m["seed"]) == (3, 9)
+    assert m["appended"] == [{"source": "rig", "provenance": {"terrain": "sand"}}]
+
+
+def test_append_refuses_what_would_break_the_dataset(tmp_path):
+    _write(tmp_path, n_frames=2, clips=("snow",))
+    with pytest.raises(DatasetError, match="source is 'rig', cannot append 'virtual_paw'"):
+        DatasetWriter(tmp_path, {"source": "virtual_paw"}, append=True)
+    with DatasetWriter(tmp_path, append=True) as w:
+        with pytest.raises(ValueError, match="t_us 1000 does not come after .* 24256"):
+            w.add_frame(1000, np.zeros((160, 240), np.uint8), 0, 0, 0, 0, 0, 0)
+        with pytest.raises(ValueError, match="differ from the first clip's"):
+            w.add_clip("snow", np.zeros(16000, np.int16))
+    assert len(load(tmp_path).clips) == 1
+    with pytest.raises(DatasetError, match="manifest missing"):
+        DatasetWriter(tmp_path / "nothing", append=True)
+    os.remove(tmp_path / "frames" / "000001.png")
+    with pytest.raises(DatasetError, match="frame file missing"):
+        DatasetWriter(tmp_path, append=True)

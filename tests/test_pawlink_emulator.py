@@ -191,16 +191,17 @@ def test_full_frames_cross_the_pty_without_loss(tmp_path):
     runner.stage_flash(str(flash))
     (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "full"}}')
     proc = subprocess.Popen([PY, "-m", "host_emulator", "run", str(flash / "main.py"), "--flash",
-                             str(flash), "--pty", "--seconds", "8"],
+                             str(flash), "--pty", "--seconds", "30"],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
     try:
         line = next(line for line in proc.stderr if line.startswith("PTY "))
         conn = pawlink.Connection(line.split()[1], reconnect=False, clock=time.monotonic)
         frames = []
-        for msg in conn.messages(duration=4):
+        for msg in conn.messages(duration=3):
             if msg.kind == "frame":
-                frames.append((msg.seq, msg.index, msg.t_host, bytes(msg.pixels)))
+                frames.append((msg.seq, msg.index, msg.t_host - msg.t_device_us / 1e6,
+                               bytes(msg.pixels)))
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -209,4 +210,8 @@ def test_full_frames_cross_the_pty_without_loss(tmp_path):
     assert s.seq_gaps == 0 and s.crc_errors == 0 and s.incomplete == 0, s.as_dict()
     assert all(len(px) == 240 * 160 for _, _, _, px in frames)
     indices = [i for _, i, _, _ in frames]
-    assert indices == sorted(indices) and len(frames) >= 3 * 10        # >= 10 FPS over ~3 s
+    assert indices == sorted(indices) and len(frames) >= 2 * 10        # >= 10 FPS over ~2 s
+    # the fitted host time of a capture never precedes the true one, t0 + device time (the
+    # emulator's pacing may run 1 ms ahead of the wall clock)
+    t0 = float(re.search(r"t0_monotonic=([\d.]+)", line).group(1))
+    assert min(offset for _, _, offset, _ in frames) - t0 > -0.0015

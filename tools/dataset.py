@@ -42,23 +42,58 @@ class DatasetWriter:
     ``manifest_extra`` goes into the manifest (``unit_seed``, ``seed``, ``source``,
     ``provenance``, ...). Call :meth:`flush` regularly (the rig: every second) so a crash loses
     at most the rows since the last flush; :meth:`close` flushes and closes.
+
+    ``append=True`` opens an existing dataset (validated as :func:`load` does) and adds to it:
+    new frames must come later than its last one, new clips need its clip columns, numbering
+    goes on, and the manifest keeps its fields and counts on. ``manifest_extra`` must agree with
+    the manifest's ``source``; it is recorded under ``appended`` (one entry per session).
     """
 
-    def __init__(self, root, manifest_extra=None):
+    def __init__(self, root, manifest_extra=None, append=False):
         self.root = os.fspath(root)
         self.manifest_extra = dict(manifest_extra or {})
-        os.makedirs(os.path.join(self.root, "frames"), exist_ok=True)
-        os.makedirs(os.path.join(self.root, "clips"), exist_ok=True)
-        self._frames_f = open(os.path.join(self.root, "frames.csv"), "w", newline="")
-        self._frames = csv.writer(self._frames_f, lineterminator="\n")
-        self._frames.writerow(FRAME_COLUMNS)
-        self._clips_f = open(os.path.join(self.root, "clips.csv"), "w", newline="")
-        self._clips = csv.writer(self._clips_f, lineterminator="\n")
-        self._clips.writerow(("clip", "terrain"))
+        self._manifest = None
+        self._last_t = None
         self._clip_extra = None
         self._n_frames = 0
         self._per_terrain = {t: 0 for t in TERRAINS}
+        mode = "w"
+        if append:
+            self._open_existing()
+            mode = "a"
+        os.makedirs(os.path.join(self.root, "frames"), exist_ok=True)
+        os.makedirs(os.path.join(self.root, "clips"), exist_ok=True)
+        self._frames_f = open(os.path.join(self.root, "frames.csv"), mode, newline="")
+        self._frames = csv.writer(self._frames_f, lineterminator="\n")
+        self._clips_f = open(os.path.join(self.root, "clips.csv"), mode, newline="")
+        self._clips = csv.writer(self._clips_f, lineterminator="\n")
+        if not append:
+            self._frames.writerow(FRAME_COLUMNS)
+            self._clips.writerow(("clip", "terrain"))
         self._write_manifest()
+
+    def _open_existing(self):
+        manifest = _load_manifest(self.root)
+        frames = _load_frames(self.root)
+        clips_path, header, _ = _read_csv(self.root, "clips.csv")
+        clips = _load_clips(self.root)
+        source = self.manifest_extra.get("source", manifest["source"])
+        if source != manifest["source"]:
+            raise DatasetError("%s: source is %r, cannot append %r data"
+                               % (os.path.join(self.root, "manifest.json"), manifest["source"],
+                                  source))
+        self._manifest = manifest
+        self._n_frames = len(frames["t_us"])
+        self._last_t = int(frames["t_us"][-1]) if self._n_frames else None
+        if clips:
+            self._clip_extra = tuple(header[2:])
+        for c in clips:
+            self._per_terrain[c["terrain"]] += 1
+
+    def _free_name(self, pattern, k):
+        while os.path.exists(os.path.join(self.root, pattern % k)):
+            k += 1
+        return pattern % k, k
 
     def add_frame(self, t_us, image, fx, fy, fz, roll, pitch, yaw):
         """Store one frame (uint8 (160, 240)) and its row; returns the frame's relative path."""
@@ -70,8 +105,12 @@ class DatasetWriter:
         for name, v in zip(FRAME_COLUMNS[2:], values):
             if not math.isfinite(v):
                 raise ValueError("frame %d: field %s is not finite (%r)" % (self._n_frames, name, v))
-        name = "frames/%06d.png" % self._n_frames
+        if self._last_t is not None and int(t_us) <= self._last_t:
+            raise ValueError("frame %d: t_us %d does not come after the previous frame's %d"
+                             % (self._n_frames, int(t_us), self._last_t))
+        name, _ = self._free_name("frames/%06d.png", self._n_frames)
         Image.fromarray(image).save(os.path.join(self.root, name), compress_level=6)
+        self._last_t = int(t_us)
         self._frames.writerow([int(t_us), name] + ["%.4f" % v for v in values])
         self._n_frames += 1
         return name
@@ -94,7 +133,7 @@ class DatasetWriter:
         elif keys != self._clip_extra:
             raise ValueError("clip extra columns %s differ from the first clip's %s"
                              % (keys, self._clip_extra))
-        name = "clips/%s_%04d.wav" % (terrain, self._per_terrain[terrain])
+        name, _ = self._free_name("clips/" + terrain + "_%04d.wav", self._per_terrain[terrain])
         with wave.open(os.path.join(self.root, name), "wb") as w:
             w.setnchannels(1)
             w.setsampwidth(2)
@@ -105,10 +144,14 @@ class DatasetWriter:
         return name
 
     def _write_manifest(self):
-        manifest = {"format": FORMAT, "version": VERSION, "units": UNITS,
-                    "frame_size": list(FRAME_SIZE), "sample_rate": SAMPLE_RATE,
-                    "unit_seed": None, "seed": None, "source": "rig", "provenance": {}}
-        manifest.update(self.manifest_extra)
+        if self._manifest is not None:      # appending: the existing manifest, one more session
+            manifest = dict(self._manifest)
+            manifest["appended"] = list(manifest.get("appended", [])) + [self.manifest_extra]
+        else:
+            manifest = {"format": FORMAT, "version": VERSION, "units": UNITS,
+                        "frame_size": list(FRAME_SIZE), "sample_rate": SAMPLE_RATE,
+                        "unit_seed": None, "seed": None, "source": "rig", "provenance": {}}
+            manifest.update(self.manifest_extra)
         manifest["counts"] = {"frames": self._n_frames, "clips": sum(self._per_terrain.values()),
                               "clips_per_terrain": dict(self._per_terrain)}
         path = os.path.join(self.root, "manifest.json")

@@ -10,6 +10,8 @@ counted (``loop_errors``), reported, and the next pass starts. See docs/firmware
 """
 import gc
 
+from link import Link  # the heaviest compile, before the reserve
+
 # Compiling the modules below from .py leaves small live objects (bytecode, names) all over the
 # heap, so the big buffers App() makes afterwards (audio ring, MFCC tables, 4.6 TFLM arenas)
 # would find no hole large enough and go on top. This block, taken before those imports, is
@@ -29,7 +31,6 @@ import paw_config  # noqa: E402
 import protocol  # noqa: E402
 import sidecar  # noqa: E402
 import terrain  # noqa: E402
-from link import Link  # noqa: E402
 
 FW_VERSION = "1.0.0"
 HEAP_LOW = 16 * 1024

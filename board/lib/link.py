@@ -16,11 +16,13 @@ buffer, frame and audio chunks a 4 kB one made on first use (collection mode onl
 message allocates nothing but the CRC's int (a small big-int on a 32-bit port when the CRC is
 2**30 or more); the others also make two short-lived memoryview slices.
 
-``port.write`` on USB_VCP is non-blocking and may take fewer bytes than offered
-(``ports/stm32/usb.c``, ``pyb_usb_vcp_write``: ``usbd_cdc_tx_flow`` with no timeout). Stream
-messages are offered once: a short write counts in ``dropped`` (reported in status as
-``link_dropped``) and the host resynchronises. Frame and audio chunks, which the host asked
-for, retry for up to ``bulk_retries`` ms.
+``port.write`` on USB_VCP (``ports/stm32/usb.c``, ``pyb_usb_vcp_write`` ->
+``usbd_cdc_tx_flow``): USB_VCP(0) is attached to the REPL, so by default it waits up to 500 ms
+for room in the 1 kB TX ring while the host is connected, then overwrites what is unsent, and
+returns the full length; after ``init(flow=USB_VCP.CTS)`` it takes only what fits (a count, or
+None when nothing does). Both are handled: stream messages are offered once and a short write
+counts in ``dropped`` (reported in status as ``link_dropped``; the host resynchronises); frame
+and audio chunks, which the host asked for, retry their remainder for up to ``bulk_retries`` ms.
 """
 from micropython import const
 import binascii

@@ -1,9 +1,12 @@
 """``python -m tools.collect``: the data-collection rig (docs/collect.md).
 
     force --paw PORT (--netft HOST | --daq DEV --cal FILE.cal) (--camera X | --oakd)
-          --intrinsics FILE --out DIR [--frames N] [--seconds S]
-    audio --paw PORT --terrain NAME --out DIR [--strikes N] [--seconds S]
+          --intrinsics FILE --out DIR [--append] [--frames N] [--seconds S]
+    audio --paw PORT --terrain NAME --out DIR [--append] [--strikes N] [--seconds S]
     calibrate-camera (--camera X | --images DIR) --out FILE.json [--board 7x5 --square 0.03 --marker 0.022]
+
+``--append`` adds to the dataset already in ``--out`` (e.g. strike clips to a force recording,
+so training reads one directory) instead of starting a new one.
 
 A device that cannot be used (paw port missing or busy, Net F/T silent, DAQ or its driver
 absent, wrong .cal file, unreadable camera, bad intrinsics) stops with one line naming it and
@@ -24,11 +27,12 @@ from tools.collect.ftsensor import RDT_PORT, DaqSensor, NetFT, SensorError
 from tools.collect.paw import READ_SIZE, PawError, PawStream
 from tools.collect.pose import MarkerPose, PoseError, load_intrinsics
 from tools.collect.recorder import PUBLISHED_RANGES
-from tools.dataset import TERRAINS
+from tools.dataset import TERRAINS, DatasetError
 from tools.pawlink.connection import Connection, NoHello, ProtocolMismatch
 
 ERRORS = (SensorError, atical.CalibrationError, CameraError, PoseError, PawError,
-          calibrate.CalibrationError, NoHello, ProtocolMismatch, serial.SerialException)
+          calibrate.CalibrationError, NoHello, ProtocolMismatch, serial.SerialException,
+          DatasetError)
 
 
 def _board(text):
@@ -58,6 +62,7 @@ def _args(argv):
     cam.add_argument("--oakd", action="store_true", help="pose camera: OAK-D (depthai)")
     f.add_argument("--intrinsics", required=True, help="pose camera calibration (.json or .npy)")
     f.add_argument("--out", required=True, help="dataset directory to write")
+    f.add_argument("--append", action="store_true", help="add to the existing dataset in --out")
     f.add_argument("--frames", type=int, help="stop after this many rows")
     f.add_argument("--seconds", type=float, help="stop after this long")
     f.add_argument("--paw-id", type=int, default=1)
@@ -68,6 +73,7 @@ def _args(argv):
     a.add_argument("--paw", required=True)
     a.add_argument("--terrain", required=True, choices=TERRAINS)
     a.add_argument("--out", required=True)
+    a.add_argument("--append", action="store_true", help="add to the existing dataset in --out")
     a.add_argument("--strikes", type=int, help="stop after this many clips")
     a.add_argument("--seconds", type=float)
     a.add_argument("--request-every", type=float, default=0.4,
@@ -153,7 +159,7 @@ def run_force(args):
                 print("recording to %s: p pause/resume, q or Ctrl-C stop" % args.out,
                       file=sys.stderr)
                 summary = record_force(paw, sensor, camera, pose, args.out, frames=args.frames,
-                                       seconds=args.seconds,
+                                       seconds=args.seconds, append=args.append,
                                        manifest={"sensor": sensor.name(), "camera": camera.name,
                                                  "intrinsics": os.path.abspath(args.intrinsics)})
             finally:
@@ -172,7 +178,8 @@ def run_audio(args):
         print("recording %s strikes to %s: p pause/resume, q or Ctrl-C stop"
               % (args.terrain, args.out), file=sys.stderr)
         summary = record_strikes(paw, args.terrain, args.out, strikes=args.strikes,
-                                 seconds=args.seconds, request_every_s=args.request_every or None)
+                                 seconds=args.seconds, request_every_s=args.request_every or None,
+                                 append=args.append)
     finally:
         paw.stop()
     _print_summary(summary)

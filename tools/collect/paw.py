@@ -13,7 +13,8 @@ Host times: every source of the rig is stamped on ``time.monotonic()``. The stre
 own ``tools.pawlink.clock.ClockMap`` (the link's minimum-delay fit of offset and drift) to each
 message's device time and its arrival on that clock (2-s buckets over 60 s: a stall of the
 host shorter than a bucket leaves its minimum alone).
-(``Connection`` stamps ``msg.t_host`` with its own fit on ``time.time()``; it is not used.)
+(``Connection`` stamps ``msg.t_host`` with its own fit on its ``clock``; the stream keeps its
+own fit for the warm-up restart below.)
 What the port buffered before it was opened arrives in one burst with old device times, so the
 fit starts again ``warmup_s`` after the first message.
 
@@ -39,8 +40,7 @@ from tools.pawlink.clock import ClockMap
 from tools.pawlink.protocol import P
 
 FULL = FRAME_SIZE                     # (240, 160)
-READ_SIZE = 512     # for Connection(read_size=): pyserial's read(n) waits for n bytes (or its
-                    # 50-ms timeout), so a small n hands each message over sooner
+READ_SIZE = 512     # for Connection(read_size=): the most one read takes (it takes what waits)
 HALF = (FRAME_SIZE[0] // 2, FRAME_SIZE[1] // 2)
 
 

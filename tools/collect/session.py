@@ -100,13 +100,14 @@ def force_status(rec, paw, rates):
 
 
 def record_force(paw, sensor, camera, pose, out, frames=None, seconds=None, manifest=None,
-                 progress=True, pose_tolerance_s=0.1):
-    """Record (frame, force, orientation) rows into the dataset directory ``out``.
+                 progress=True, pose_tolerance_s=0.1, append=False):
+    """Record (frame, force, orientation) rows into the dataset directory ``out`` (a new one,
+    or with ``append`` an existing one, see ``DatasetWriter``).
 
     ``paw`` is a started :class:`tools.collect.paw.PawStream`; returns the recorder's summary
     plus the link's figures."""
     extra = {"source": "rig", "provenance": dict(manifest or {}, paw=paw.source)}
-    writer = DatasetWriter(out, manifest_extra=extra)
+    writer = DatasetWriter(out, manifest_extra=extra, append=append)
     rec = Recorder(writer, paw.frames(), sensor, camera, pose, clock_error=paw.sync_error_us,
                    pose_tolerance_s=pose_tolerance_s)
     bar = tqdm(total=frames, desc="rows", unit="row", disable=not progress, dynamic_ncols=True)
@@ -137,8 +138,9 @@ def record_force(paw, sensor, camera, pose, out, frames=None, seconds=None, mani
 
 
 def record_strikes(paw, terrain, out, strikes=None, seconds=None, request_every_s=0.4,
-                   progress=True, segmenter=None):
-    """Record labelled impact clips of ``terrain`` into the dataset directory ``out``.
+                   progress=True, segmenter=None, append=False):
+    """Record labelled impact clips of ``terrain`` into the dataset directory ``out`` (with
+    ``append``: add them to an existing dataset, e.g. a force recording).
 
     The paw streams audio (``"audio": "stream"``; pass ``request_every_s=None``) or answers
     requests (``"request"``, the default: a clip is asked for every ``request_every_s``,
@@ -146,7 +148,8 @@ def record_strikes(paw, terrain, out, strikes=None, seconds=None, request_every_
     seg = segmenter or StrikeSegmenter()
     writer = DatasetWriter(out, manifest_extra={"source": "rig",
                                                 "provenance": {"paw": paw.source,
-                                                               "terrain": terrain}})
+                                                               "terrain": terrain}},
+                           append=append)
     stop = threading.Event()
     paused = threading.Event()
     keys = Keys(lambda: paused.clear() if paused.is_set() else paused.set(), stop.set) \

@@ -23,6 +23,7 @@ CACHE = os.path.join("build", "features")
 SPLIT = {"blocks": 40, "gap": 5}
 TOL_N = 0.15            # stated reproducibility tolerance: force test MAE per axis (N)
 TOL_ACC = 0.03          # and terrain test accuracy
+GRID_PATIENCE = 8       # early-stopping patience in make grid (its epoch cap is --epochs)
 
 
 def log(msg):
@@ -314,13 +315,14 @@ def run_grid(ds, root, reports_dir, seed, epochs, quick, task):
                 inputs[size], y, _ = force_data(ds, root, size)
                 parts = split(len(y), seed)
             t = timer()
-            fig = train_force(inputs[size], y, parts, config, seed, epochs=epochs)[2]
+            fig = train_force(inputs[size], y, parts, config, seed, epochs=epochs, patience=GRID_PATIENCE)[2]
             fig["seconds"] = t()
             rows.append(fig)
         rows.sort(key=lambda r: r["val_nmae"])
         out["force"] = {"rows": rows, "seconds": clock(), "configs": len(configs)}
-        lines += ["## Force: %d configurations in %.0f s (%.1f s each, epoch cap %d, early stopping patience 8)"
-                  % (len(configs), out["force"]["seconds"], out["force"]["seconds"] / len(configs), epochs), "",
+        lines += ["## Force: %d configurations in %.0f s (%.1f s each, epoch cap %d, early stopping patience %d)"
+                  % (len(configs), out["force"]["seconds"], out["force"]["seconds"] / len(configs), epochs,
+                     GRID_PATIENCE), "",
                   reports._table(["rank", "structure", "dropout", "L2", "parameters", "val MAE (norm.)",
                                   "test MAE fx / fy / fz (N)", "est. us", "epochs", "train s"],
                                  [[i + 1, r["structure"], r["config"]["dropout"], r["config"]["l2"],
