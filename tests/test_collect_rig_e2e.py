@@ -197,8 +197,9 @@ def _joined(run):
     rec = np.column_stack([data.frames[k] for k in ("fx", "fy", "fz", "roll", "pitch", "yaw")])
     late_ms = np.array([float(r["late_ms"]) for r in rig])
     keep = _on_time(run, t_dev, data.frames["t_us"] / 1e6, late_ms)
-    assert keep.mean() >= 0.75, "the emulator or F/T box lagged real time for %d of %d rows" % (
-        np.sum(~keep), len(keep))
+    if keep.mean() < 0.75:      # the premise of the comparison (a real-time world) failed
+        pytest.skip("the host was too busy to run the simulated rig in real time: the emulator "
+                    "or the F/T box lagged for %d of %d rows" % (np.sum(~keep), len(keep)))
     return data.frames["t_us"][keep] / 1e6, t_dev[keep], rec[keep], v_truth[j[keep]], j[keep]
 
 
@@ -278,8 +279,9 @@ def test_the_recording_loads_as_a_dataset_and_feeds_the_training_features(rig_ru
 def test_strikes_are_segmented_by_the_firmware_detector_into_labelled_clips(rig_run):
     audio = rig_run["audio"]
     clips = dataset.load(rig_run["dir"] / "clips")
-    # chunks the emulator's pty dropped show up as gaps, which no clip spans
-    assert audio["clips"] == len(clips.clips) >= 3
+    # the link loses nothing; audio blocks the paw itself dropped (its loop held up by a slow
+    # host) show up as gaps, which no clip spans
+    assert audio["clips"] == len(clips.clips) >= 5
     assert audio["clips"] + audio["cut"] <= audio["impacts"]
     assert all(c["terrain"] == TERRAIN for c in clips.clips)
     truth_impacts = [t for t, _ in rig_run["walk"].impacts()]

@@ -10,12 +10,13 @@ counted (``loop_errors``), reported, and the next pass starts. See docs/firmware
 """
 import gc
 
-from link import Link  # the heaviest compile, before the reserve
+from link import Link   # the heaviest module to compile: first, before the reserve below
 
-# Compiling the modules below from .py leaves small live objects (bytecode, names) all over the
-# heap, so the big buffers App() makes afterwards (audio ring, MFCC tables, 4.6 TFLM arenas)
-# would find no hole large enough and go on top. This block, taken before those imports, is
-# given back just before the buffers are made: they then fill one unfragmented region.
+# Start-up heap plan (docs/budget.md). Compiling modules from .py leaves small live objects
+# (bytecode, names) scattered over the heap, so the big buffers App() makes (audio ring, MFCC
+# tables, the 4.6 TFLM arenas) would find no hole and go on top of it all. This block, taken
+# before the other imports, is given back just before those buffers are made: they then fill
+# one unfragmented region instead.
 _reserve = bytearray(16 * 1024)
 
 import time  # noqa: E402 (after the reserve)
@@ -82,7 +83,7 @@ class App:
         self._missed = 0
         d = cfg["detector"]
         global _reserve
-        _reserve = None
+        _reserve = None                 # the start-up reserve: the buffers go in its place
         gc.collect()
         self.ring = audio_ring.AudioRing(COLLECT_RING if self.collecting else RUN_RING)
         self.detector = detector.Detector(d["ratio"], d["min_level"], d["refractory_ms"],
