@@ -172,13 +172,15 @@ def _on_time(run, t_dev, t_rec, late_ms):
     capture time ``t0 + t_dev``; the fastest arrival within +-0.5 s of a row is the emulator's
     lag there (plus the link's small latency). Likewise the simulated F/T box, a thread of this
     process, can be starved and then sends its samples late (a real box never does): rows whose
-    time falls between a sample's true time and its late sending (more than ``LAG_S`` later than
-    the median), +-5 ms, are left out too.
+    time falls between a sample's true time and its late sending, +-5 ms, are left out too when
+    it was sent later than the accuracy bounds allow for (the reported sync error plus
+    ``T0_ERROR_S``) and more than ``LAG_S`` later than usual (the median).
     """
     lateness = (t_rec + late_ms / 1e3) - (run["t0"] + t_dev / 1e6)
     lag = np.array([lateness[np.abs(t_dev - t) <= 5e5].min() for t in t_dev])
     t_ft, ft_late = run["ft_sent"].T
-    late = ft_late > np.median(ft_late) + LAG_S
+    allowed = max(np.median(ft_late) + LAG_S, run["summary"]["sync_error_us"] / 1e6 + T0_ERROR_S)
+    late = ft_late > allowed
     start, end = t_ft[late] - 0.005, t_ft[late] + ft_late[late] + 0.005
     stale = ((t_rec[:, None] >= start) & (t_rec[:, None] <= end)).any(axis=1)
     return (lag <= np.median(lag) + LAG_S) & ~stale

@@ -166,7 +166,9 @@ def test_recording_matches_the_serial_log_message_for_message(emulator, tmp_path
     # bytes the pty held from before the client opened it may precede a gap; from the hello
     # the client asked for on, the stream must be complete
     hello_seq = next(r.sequence_count for r in recorded if r.channel.topic == "/paw/hello")
-    forces = [r for r in forces if r.sequence_count > hello_seq]
+    # in sequence order: the reader orders by log time, which follows the clock fit's steps
+    forces = sorted((r for r in forces if r.sequence_count > hello_seq),
+                    key=lambda r: r.sequence_count)
     assert len(forces) > 4 * 40
     seqs = [r.sequence_count for r in forces]
     expected = [s for s in range(seqs[0], seqs[-1] + 1) if s in sent and sent[s].kind == "force"]

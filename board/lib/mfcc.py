@@ -15,6 +15,8 @@ dct_type=2, norm='ortho')`` averaged over frames, as the DCT is linear).
 
 ulab facts relied on (``../shared/research/openmv_api.md`` section 6): ``np.fft.fft(re)``
 returns a tuple (re, im) in the OpenMV builds; at most 2 dimensions on v4.4; float32.
+``a += b`` writes into ``a`` (``ndarray_inplace_ams``; ``NDARRAY_HAS_INPLACE_ADD`` defaults to
+1 in ulab's ``ulab.h``), so the running sum allocates nothing.
 """
 import array
 import math
