@@ -9,27 +9,6 @@ from host_emulator import runtime
 from host_emulator.openmv import image
 
 
-@pytest.fixture(params=["4.4", "4.6"])
-def dev(request):
-    previous = runtime.device()
-    yield runtime.set_device(runtime.Device(request.param))
-    runtime.set_device(previous)
-
-
-@pytest.fixture
-def dev44():
-    previous = runtime.device()
-    yield runtime.set_device(runtime.Device("4.4"))
-    runtime.set_device(previous)
-
-
-@pytest.fixture
-def dev46():
-    previous = runtime.device()
-    yield runtime.set_device(runtime.Device("4.6"))
-    runtime.set_device(previous)
-
-
 def gray(w, h, seed=0):
     img = image.Image(w, h, image.GRAYSCALE)
     image.pixels(img)[:] = np.random.default_rng(seed).integers(0, 256, (h, w))

@@ -15,28 +15,6 @@ from host_emulator.openmv.ulab import scipy as uscipy
 from host_emulator.openmv.ulab import utils
 
 
-@pytest.fixture(params=["4.4", "4.6"])
-def dev(request):
-    previous = runtime.device()
-    device = runtime.set_device(runtime.Device(request.param))
-    yield device
-    runtime.set_device(previous)
-
-
-@pytest.fixture
-def dev44():
-    previous = runtime.device()
-    yield runtime.set_device(runtime.Device("4.4"))
-    runtime.set_device(previous)
-
-
-@pytest.fixture
-def dev46():
-    previous = runtime.device()
-    yield runtime.set_device(runtime.Device("4.6"))
-    runtime.set_device(previous)
-
-
 # names --------------------------------------------------------------------
 def test_version_follows_the_profile(dev44):
     assert ulab.__version__ == "6.0.12-2D-c"
