@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from host_emulator import runtime
 from host_emulator.openmv import image
 
 
