@@ -21,11 +21,14 @@ file lies in the flash folder (or is the script being run), charges ``CostModel.
 point "between statements" where the device delivers scheduled callbacks.
 """
 
+import array
 import builtins
 import contextlib
 import importlib
 import io
+import json
 import os
+import struct
 import sys
 import traceback
 import types
@@ -49,6 +52,121 @@ _STDLIB = {
     "random": "random", "urandom": "random",
 }
 _FILESYSTEM = ("os", "uos")
+
+# What MicroPython itself offers, from ``dir()`` on the MicroPython unix port (v1.29, the
+# project's .venv/bin/micropython; the stm32 port has no more than this). Board code sees only
+# these names, so a CPython-only builtin (``format``, ``vars``, ``FileNotFoundError``...) or
+# module member (``collections.defaultdict``, ``struct.Struct``, ``math.prod``...) raises
+# NameError / AttributeError here as it does on the board.
+_MP_BUILTINS = frozenset("""
+    ArithmeticError AssertionError AttributeError BaseException EOFError Ellipsis Exception
+    GeneratorExit ImportError IndentationError IndexError KeyError KeyboardInterrupt LookupError
+    MemoryError NameError NotImplemented NotImplementedError OSError OverflowError RuntimeError
+    StopAsyncIteration StopIteration SyntaxError SystemExit TypeError UnicodeError ValueError
+    ZeroDivisionError abs all any bin bool bytearray bytes callable chr classmethod compile
+    complex delattr dict dir divmod enumerate eval exec filter float frozenset getattr globals
+    hasattr hash hex id int isinstance issubclass iter len list locals map max memoryview min
+    next object oct open ord pow print property range repr reversed round set setattr slice
+    sorted staticmethod str sum super tuple type zip""".split())
+_MP_MEMBERS = {
+    "struct": "calcsize pack pack_into unpack unpack_from",
+    "json": "dump dumps load loads",
+    "array": "array",
+    "math": "acos acosh asin asinh atan atan2 atanh ceil copysign cos cosh degrees e erf erfc "
+            "exp expm1 fabs factorial floor fmod frexp gamma inf isclose isfinite isinf isnan "
+            "ldexp lgamma log log10 log2 modf nan pi pow radians sin sinh sqrt tan tanh tau trunc",
+    "cmath": "cos e exp log log10 phase pi polar rect sin sqrt",
+    "binascii": "a2b_base64 b2a_base64 crc32 hexlify unhexlify",
+    "hashlib": "md5 sha1 sha256",
+    "collections": "OrderedDict deque namedtuple",
+    "io": "BytesIO IOBase StringIO open",
+    "re": "compile match search sub",
+    "errno": "EACCES EADDRINUSE EAGAIN EALREADY EBADF ECONNABORTED ECONNREFUSED ECONNRESET "
+             "EEXIST EHOSTUNREACH EINPROGRESS EINVAL EIO EISDIR ENOBUFS ENODEV ENOENT ENOMEM "
+             "ENOTCONN EOPNOTSUPP EPERM ETIMEDOUT errorcode",
+    "select": "POLLERR POLLHUP POLLIN POLLOUT poll",
+    "heapq": "heapify heappop heappush",
+    "random": "choice getrandbits randint random randrange seed uniform",
+}
+# struct/array type codes MicroPython rejects with ValueError "bad typecode" (CPython takes them)
+_STRUCT_CPYTHON_ONLY = "?cpnN"
+_ARRAY_TYPECODES = "bBhHiIlLqQfd"
+# array.array members MicroPython has besides the operators: append, extend
+_ARRAY_HIDDEN = frozenset(n for n in dir(array.array) if not n.startswith("__")) - {"append", "extend"}
+
+
+def _check_struct_format(fmt):
+    text = fmt.decode() if isinstance(fmt, (bytes, bytearray)) else fmt
+    if isinstance(text, str) and any(c in _STRUCT_CPYTHON_ONLY for c in text):
+        raise ValueError("bad typecode")
+
+
+def _mp_struct_call(fn):
+    def call(fmt, *args):
+        _check_struct_format(fmt)
+        return fn(fmt, *args)
+    call.__name__ = fn.__name__
+    return call
+
+
+class _MPArray(array.array):
+    """array.array as MicroPython has it: numeric typecodes, methods append/extend only."""
+
+    __slots__ = ()
+
+    def __new__(cls, typecode, *args):
+        if typecode not in _ARRAY_TYPECODES:
+            raise ValueError("bad typecode")
+        return super().__new__(cls, typecode, *args)
+
+    def __getattribute__(self, name):
+        if name in _ARRAY_HIDDEN:
+            raise AttributeError("'array' object has no attribute '%s'" % name)
+        return object.__getattribute__(self, name)
+
+
+def _json_reject_constant(name):
+    raise ValueError("syntax error in JSON")
+
+
+def _json_loads(text):
+    """MicroPython json.loads: no NaN/Infinity, no keyword arguments."""
+    return json.loads(text, parse_constant=_json_reject_constant)
+
+
+def _json_load(stream):
+    return _json_loads(stream.read())
+
+
+def _json_dumps(obj, separators=None):
+    """MicroPython json.dumps: only ``separators`` (no indent, sort_keys...)."""
+    return json.dumps(obj, separators=separators)
+
+
+def _json_dump(obj, stream, separators=None):
+    stream.write(_json_dumps(obj, separators))
+
+
+_MP_OVERRIDES = {
+    "json": {"loads": _json_loads, "load": _json_load, "dumps": _json_dumps, "dump": _json_dump},
+    "struct": {name: _mp_struct_call(getattr(struct, name))
+               for name in ("calcsize", "pack", "pack_into", "unpack", "unpack_from")},
+    "array": {"array": _MPArray},
+}
+
+
+def _mp_module(name):
+    """CPython module ``name`` cut down to MicroPython's members (``_MP_MEMBERS``)."""
+    real = importlib.import_module(name)
+    mod = types.ModuleType(name)
+    overrides = _MP_OVERRIDES.get(name, {})
+    for member in _MP_MEMBERS[name].split():
+        value = overrides.get(member)
+        if value is None:
+            value = getattr(real, member, None)
+        if value is not None:
+            setattr(mod, member, value)
+    return mod
 _MP_VERSION = {"4.4": (1, 19, 1), "4.6": (1, 23, 0)}
 
 
@@ -110,7 +228,8 @@ class Board:
         self._scripts = set()   # scripts run from outside the flash folder count as board code
         dev = device or runtime.device()
         self.sys = _make_sys(self, dev.profile)
-        self.builtins = dict(vars(builtins))
+        self.builtins = {name: value for name, value in vars(builtins).items()
+                         if name in _MP_BUILTINS or name.startswith("__")}
         self.builtins.update(__import__=self._import, open=self.fs.open, print=self._print,
                              const=lambda value: value)
 
@@ -192,7 +311,7 @@ class Board:
         elif name == "sys":
             mod = self.sys
         elif name in _STDLIB:
-            mod = importlib.import_module(_STDLIB[name])
+            mod = _mp_module(_STDLIB[name])
         else:
             return self._load_board(name)
         self.modules[name] = mod

@@ -163,8 +163,8 @@ def test_recording_matches_the_serial_log_message_for_message(emulator, tmp_path
             ",".join(kv.value for kv in statuses[-1].ros_msg.status[0].values):
         pytest.skip("firmware reports force_model fault (models/force.* missing): no force "
                     "stream to compare; diagnostics matched")
-    # bytes the pty held from before the client opened it may precede a gap; from the hello
-    # the client asked for on, the stream must be complete
+    # bytes the TX ring held from before the client opened the port may precede a gap; from
+    # the hello the client asked for on, the stream must be complete
     hello_seq = next(r.sequence_count for r in recorded if r.channel.topic == "/paw/hello")
     # in sequence order: the reader orders by log time, which follows the clock fit's steps
     forces = sorted((r for r in forces if r.sequence_count > hello_seq),

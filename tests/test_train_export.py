@@ -121,3 +121,29 @@ def test_calibration_reads_the_tflite_back_and_fine_tuning_recovers_a_new_unit(t
     tuned = calibrate.fine_tune(data, scaler, x[:160], y[:160], x[160:200], y[160:200], epochs=30)
     after = np.abs(force.predict(tuned, x[200:]) - y[200:]).mean()
     assert after < 0.5 * before
+
+
+def test_a_folded_input_standardisation_gives_the_same_outputs_and_the_same_graph(trained):
+    model, x, _ = trained
+    raw = (0.3 + 0.2 * x).astype(np.float32)              # pixel/255-like: positive, small spread
+    std = force.Standardiser.fit(raw)
+    folded = force.fold_standardiser(model, std)
+    ref = force.predict(model, std.transform(raw[:64]))
+    np.testing.assert_allclose(force.predict(folded, raw[:64]), ref, atol=1e-5)
+    assert not np.allclose(force.predict(model, raw[:64]), ref, atol=1e-2)   # the folding matters
+    data = export.to_tflite(folded)
+    assert export.op_names(data) == ["FULLY_CONNECTED", "RESHAPE"]
+    assert export.check_tflm(data, ref, raw[:64]) <= export.TOLERANCE
+
+
+def test_the_recipe_returns_a_model_on_raw_inputs_that_learns():
+    rng = np.random.default_rng(1)
+    x = (0.4 + 0.1 * rng.random((512, 30, 45, 1), dtype=np.float32)).astype(np.float32)
+    y = np.stack([x[:, :15].mean((1, 2, 3)), x[:, 15:].mean((1, 2, 3)), x[:, :, :20].mean((1, 2, 3))], 1)
+    y = ((y - y.min(0)) / np.ptp(y, 0)).astype(np.float32)
+    force.seed_everything(0)
+    recipe = dict(force.RECIPE, epochs=8, batch=64)
+    model, hist = force.train(force.CHOSEN, x[:384], y[:384], x[384:], y[384:], recipe)
+    assert model.count_params() == 24_755 and len(hist.history["loss"]) == 8
+    baseline = np.abs(y[384:] - y[:384].mean(0)).mean()
+    assert np.abs(force.predict(model, x[384:]) - y[384:]).mean() < 0.8 * baseline

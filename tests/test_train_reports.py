@@ -25,8 +25,11 @@ def _summary():
         "dataset": {"root": "data/virtual", "unit": 0, "frames": 18000, "clips": 282},
         "host": "test", "seconds": {"data": 1.0, "total": 2.0},
         "force": {"structure": "30x45, 16, 128", "params": 24755, "macs": 24032, "epochs": 50,
-                  "split": {"blocks": 40, "gap": 5}, "test": err,
-                  "ridge": {"alpha": 10.0, "test": _errors(5.0)}, "table_i": rows,
+                  "split": {"blocks": 40, "gap": 5}, "test": err, "train": _errors(1.0), "val": _errors(3.0),
+                  "recipe": {"lr": 0.01, "batch": 512, "epochs": 120, "patience": 12, "standardise": True},
+                  "test_blocks": [dict(_errors(4.0), start=100, stop=550)],
+                  "ridge": {"alpha": 10.0, "test": _errors(5.0), "val": _errors(6.0),
+                            "test_blocks": [dict(_errors(7.0), start=100, stop=550)]}, "table_i": rows,
                   "cost_model": {"invoke_us": 118.0, "mac_us": 0.021},
                   "cross_unit": {"unit": 1, "train_unit": 0, "other": _errors(8.0)},
                   "calibration": {"unit": 1, "n_calib": 400, "n_test": 1500, "zero_shot": _errors(8.0),
@@ -46,6 +49,10 @@ def test_report_sets_virtual_results_beside_the_published_ones(tmp_path):
     for published in ("1.86", "1.92", "2.05"):
         assert "| %s |" % published in md
     assert "ridge baseline (alpha 10)" in md
+    assert "Recipe: Adam lr 0.01, batch 512, epoch cap 120, early-stopping patience 12; inputs standardised" in md
+    assert "| FC network, every 4th training frame | 1.00 / 1.00 / 1.00 |" in md
+    assert "| ridge, validation | 6.00 / 6.00 / 6.00 |" in md
+    assert "| 100-550 | 2 | 4.00 / 4.00 / 4.00 | 7.00 / 7.00 / 7.00 |" in md
     assert "| 1 | 30x45, 16, 128 | 24,755 | 0.0200 | 2.00 / 2.00 / 2.00 | 623 | 0.0147 / 901 |" in md
     assert "unit 1, same model, no calibration" in md and "Magnitude MAE grows by a factor" in md
     assert "fine-tuned on the 400 frames" in md and "from scratch on the same 400 frames" in md

@@ -80,3 +80,26 @@ def test_normalised_mae_matches_the_published_definition():
     y = np.zeros((2, 3))
     p = y + (hi - lo) * 0.013
     assert normalised_mae(y, p, lo, hi) == pytest.approx([0.013] * 3)
+
+
+def test_standardiser_floors_the_spread_and_centres_the_inputs():
+    from tools.train.force import Standardiser
+    x = np.zeros((10, 2, 3), dtype=np.float32)
+    x[:, 0, 0] = np.arange(10)
+    s = Standardiser.fit(x, floor=0.01)
+    z = s.transform(x)
+    np.testing.assert_allclose(z.mean(0), 0, atol=1e-6)
+    np.testing.assert_allclose(z[:, 0, 0].std(), 1, rtol=1e-6)
+    assert s.std[1, 2] == np.float32(0.01)                        # constant pixel: floored, not 0
+    with pytest.raises(ValueError, match="shapes differ"):
+        Standardiser(np.zeros(3), np.ones(4))
+
+
+def test_block_errors_scores_each_contiguous_test_run():
+    from tools.train.pipeline import block_errors
+    index = np.array([3, 4, 5, 10, 11])
+    y = np.zeros((5, 3))
+    pred = np.array([[1.0, 0, 0]] * 3 + [[0, 2.0, 0]] * 2)
+    blocks = block_errors(y, pred, index, np.ones(3))
+    assert [(b["start"], b["stop"], b["n"]) for b in blocks] == [(3, 6, 3), (10, 12, 2)]
+    assert blocks[0]["mae_fx"] == 1.0 and blocks[0]["mae_fy"] == 0.0 and blocks[1]["mae_fy"] == 2.0

@@ -5,12 +5,19 @@ Network (Vangen et al., ICAR 2023, Table I row 8): Flatten(30x45) -> Dense 16 + 
 normalised to [0, 1] per axis on the training set (as published); the sidecar carries the
 inverse scaling so the firmware outputs newtons. MAE loss, Adam, early stopping on validation
 loss, best weights restored.
+
+Training recipe (:data:`RECIPE`, chosen on the validation blocks of the virtual paw, see
+docs/training.md): inputs standardised per pixel on the training frames (:class:`Standardiser`)
+and the standardisation folded exactly into the first Dense layer afterwards
+(:func:`fold_standardiser`), so the deployed graph still takes ``pixel/255`` and stays RESHAPE +
+FULLY_CONNECTED; Adam at lr 1e-2 with batches of 512.
 """
 import numpy as np
 
 from host_emulator.runtime import CostModel
 
 CHOSEN = {"input": (30, 45), "first": 16, "hidden": (128,), "dropout": 0.0, "l2": 0.0}
+RECIPE = {"lr": 1e-2, "batch": 512, "epochs": 120, "patience": 12, "standardise": True}
 
 # Table I as published (validation MAE on normalised labels, on-board time in us, 1,000 runs).
 PUBLISHED_TABLE_I = [
@@ -93,6 +100,42 @@ class LabelScaler:
 
     def inverse(self, y):
         return np.asarray(y, dtype=np.float64) * (self.hi - self.lo) + self.lo
+
+
+class Standardiser:
+    """Per-pixel ``(x - mean) / std`` fitted on training inputs; ``std`` is floored at
+    ``floor`` (0.01, i.e. 2.55 grey levels) so near-constant pixels are not blown up."""
+
+    def __init__(self, mean, std, floor=0.01):
+        self.mean = np.asarray(mean, dtype=np.float32)
+        self.std = np.maximum(np.asarray(std, dtype=np.float32), np.float32(floor))
+        if self.mean.shape != self.std.shape:
+            raise ValueError("mean and std shapes differ: %s vs %s" % (self.mean.shape, self.std.shape))
+
+    @classmethod
+    def fit(cls, x, floor=0.01):
+        x = np.asarray(x, dtype=np.float32)
+        return cls(x.mean(axis=0), x.std(axis=0), floor)
+
+    def transform(self, x):
+        return ((np.asarray(x, dtype=np.float32) - self.mean) / self.std).astype(np.float32)
+
+
+def fold_standardiser(model, standardiser):
+    """A copy of ``model`` (Flatten -> Dense ...) that takes raw inputs: the standardisation is
+    folded into the first Dense layer, ``W' = W / s`` and ``b' = b - (m / s) W`` (computed in
+    float64), so ``folded(x) == model(standardiser.transform(x))`` up to float32 rounding."""
+    keras = _keras()
+    folded = keras.models.clone_model(model)
+    folded.set_weights(model.get_weights())
+    dense = next(l for l in folded.layers if isinstance(l, keras.layers.Dense))
+    kernel, bias = (np.asarray(w, dtype=np.float64) for w in dense.get_weights())
+    m = standardiser.mean.reshape(-1).astype(np.float64)
+    s = standardiser.std.reshape(-1).astype(np.float64)
+    if len(m) != kernel.shape[0]:
+        raise ValueError("standardiser has %d inputs, the first Dense layer %d" % (len(m), kernel.shape[0]))
+    dense.set_weights([(kernel / s[:, None]).astype(np.float32), (bias - (m / s) @ kernel).astype(np.float32)])
+    return folded
 
 
 def _keras():
@@ -198,6 +241,18 @@ def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=1e-3, patience=15, d
     return model.fit(x, y, validation_data=(x_val, y_val), epochs=epochs, batch_size=batch,
                      shuffle=True, verbose=0,
                      callbacks=[_Recalibrate(sample), stop, _Progress(epochs, desc)])
+
+
+def train(config, x, y, x_val, y_val, recipe=RECIPE, desc="force"):
+    """(model, history): the network of ``config`` trained with ``recipe`` on normalised labels;
+    with ``recipe["standardise"]`` the returned model has the input standardisation folded in,
+    so it takes the firmware's ``pixel/255`` inputs directly."""
+    std = Standardiser.fit(x) if recipe["standardise"] else None
+    prep = std.transform if std else np.asarray
+    model = build(config)
+    hist = fit(model, prep(x), y, prep(x_val), y_val, epochs=recipe["epochs"], batch=recipe["batch"],
+               lr=recipe["lr"], patience=recipe["patience"], desc=desc)
+    return (fold_standardiser(model, std) if std else model), hist
 
 
 def predict(model, x):

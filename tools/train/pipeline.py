@@ -17,7 +17,7 @@ from tools import dataset as dataset_mod
 from tools import features
 from tools.train import calibrate, export, force, reports, terrain
 from tools.train.metrics import AXES, force_errors, normalised_mae
-from tools.train.split import block_split
+from tools.train.split import block_split, runs
 
 CACHE = os.path.join("build", "features")
 SPLIT = {"blocks": 40, "gap": 5}
@@ -88,25 +88,46 @@ def split(n, seed):
     return block_split(n, n_blocks=SPLIT["blocks"], gap=SPLIT["gap"], seed=seed)
 
 
-def train_force(x, y, parts, config=force.CHOSEN, seed=0, epochs=120, patience=12):
-    """(model, scaler, figures) for one config: validation normalised MAE, test errors in N."""
+def train_force(x, y, parts, config=force.CHOSEN, seed=0, epochs=None, patience=None):
+    """(model, scaler, figures) for one config trained with :data:`force.RECIPE` (``epochs`` /
+    ``patience`` override its cap and patience): validation normalised MAE, and errors in N on
+    the test set, on each contiguous test block and on every 4th training frame (the gap
+    between train and test tells over- from under-fitting)."""
     tr, va, te = parts
     scaler = force.LabelScaler.fit(y[tr])
+    recipe = dict(force.RECIPE)
+    recipe.update({k: v for k, v in (("epochs", epochs), ("patience", patience)) if v is not None})
     force.seed_everything(seed)
-    model = force.build(config)
-    hist = force.fit(model, x[tr], scaler.transform(y[tr]), x[va], scaler.transform(y[va]),
-                     epochs=epochs, patience=patience, desc=force.describe(config))
+    model, hist = force.train(config, x[tr], scaler.transform(y[tr]), x[va], scaler.transform(y[va]),
+                              recipe, desc=force.describe(config))
     span = scaler.hi - scaler.lo
     val = scaler.inverse(force.predict(model, x[va]))
     test = scaler.inverse(force.predict(model, x[te]))
+    fit_i = tr[::4]
     figures = {
-        "structure": force.describe(config), "config": _jsonable(config),
+        "structure": force.describe(config), "config": _jsonable(config), "recipe": recipe,
         "params": force.n_params(config), "macs": force.macs(config),
         "est_us": force.estimated_us(config), "epochs": len(hist.history["loss"]),
         "val_nmae": float(normalised_mae(y[va], val, scaler.lo, scaler.hi).mean()),
+        "val": force_errors(y[va], val, span),
         "test": force_errors(y[te], test, span),
+        "train": force_errors(y[fit_i], scaler.inverse(force.predict(model, x[fit_i])), span),
+        "test_blocks": block_errors(y[te], test, te, span),
     }
     return model, scaler, figures
+
+
+def block_errors(y_true, y_pred, index, span):
+    """:func:`force_errors` of each contiguous run of ``index`` (sorted frame numbers), with
+    its ``start``/``stop`` frame."""
+    out, pos = [], 0
+    for start, stop in runs(index):
+        n = stop - start
+        e = force_errors(y_true[pos:pos + n], y_pred[pos:pos + n], span)
+        e.update(start=int(start), stop=int(stop))
+        out.append(e)
+        pos += n
+    return out
 
 
 def _jsonable(config):
@@ -118,8 +139,11 @@ def ridge(x, y, parts):
     tr, va, te = parts
     scaler = force.LabelScaler.fit(y[tr])
     model, alpha = ridge_baseline(x[tr], scaler.transform(y[tr]), x[va], scaler.transform(y[va]))
-    pred = scaler.inverse(model.predict(x[te].reshape(len(te), -1)))
-    return {"alpha": alpha, "test": force_errors(y[te], pred, scaler.hi - scaler.lo)}
+    span = scaler.hi - scaler.lo
+    pred = lambda i: scaler.inverse(model.predict(x[i].reshape(len(i), -1)))
+    test = pred(te)
+    return {"alpha": alpha, "val": force_errors(y[va], pred(va), span), "test": force_errors(y[te], test, span),
+            "test_blocks": block_errors(y[te], test, te, span)}
 
 
 def provenance(root, ds, metrics):

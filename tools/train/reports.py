@@ -145,12 +145,43 @@ def _errors_table(named):
                    "% of range fx / fy / fz", "frames"], rows)
 
 
+def _recipe(r):
+    if not r:
+        return []
+    return ["Recipe: Adam lr %g, batch %d, epoch cap %d, early-stopping patience %d; inputs %s." % (
+        r["lr"], r["batch"], r["epochs"], r["patience"],
+        "standardised per pixel on the training frames, folded into the first Dense layer at export "
+        "(the deployed model still takes pixel/255)" if r["standardise"] else "pixel/255"), ""]
+
+
+def _fit_tables(f):
+    """Train / validation / test errors (over- vs under-fitting) and the error of each test block."""
+    if not f.get("train") or not f.get("val"):
+        return []
+    rows = [["FC network, every 4th training frame", _n(f["train"])], ["FC network, validation", _n(f["val"])],
+            ["FC network, test", _n(f["test"])]]
+    if f["ridge"].get("val"):
+        rows += [["ridge, validation", _n(f["ridge"]["val"])], ["ridge, test", _n(f["ridge"]["test"])]]
+    out = ["### Train, validation and test error", "", _table(["", "MAE fx / fy / fz (N)"], rows), ""]
+    blocks = f.get("test_blocks") or []
+    ridge = {(b["start"], b["stop"]): b for b in f["ridge"].get("test_blocks") or []}
+    if blocks:
+        out += ["Per contiguous test block (frames; the blocks are different gait and rig-sweep segments, "
+                "so their difficulty differs):", "",
+                _table(["frames", "n", "FC network MAE fx / fy / fz (N)", "ridge MAE fx / fy / fz (N)"],
+                       [["%d-%d" % (b["start"], b["stop"]), b["n"], _n(b),
+                         _n(ridge[(b["start"], b["stop"])]) if (b["start"], b["stop"]) in ridge else "-"]
+                        for b in blocks]), ""]
+    return out
+
+
 def force_section(f):
     lines = ["## Force", "",
              "Model: %s (%s parameters, %s MACs), trained %d epochs (early stopping), labels min-max "
              "normalised per axis. Split 80/10/10 by %d contiguous time blocks (gap %d frames)."
              % (f["structure"], "{:,}".format(f["params"]), "{:,}".format(f["macs"]), f["epochs"],
                 f["split"]["blocks"], f["split"]["gap"]), "",
+             *_recipe(f.get("recipe")),
              "### Test error beside the published one", "",
              _errors_table([("virtual paw, FC network (float32 TFLite in TFLM)", f["test"]),
                             ("virtual paw, ridge baseline (alpha %g)" % f["ridge"]["alpha"], f["ridge"]["test"])]),
@@ -161,6 +192,7 @@ def force_section(f):
              "The published figures are on the real paw's rig data (17,975 frames); ours are on "
              "the virtual paw, so they show that the pipeline works and how hard the simulated "
              "problem is, not the accuracy of a real sole.", "",
+             *_fit_tables(f),
              "### Table I (structures of the published grid)", "",
              table_i(f["table_i"]), "",
              "Every row is trained on this dataset as the shipped one (#8) is, with an epoch cap of %s "
