@@ -147,6 +147,24 @@ def _json_dump(obj, stream, separators=None):
     stream.write(_json_dumps(obj, separators))
 
 
+def _positional_only(fn, most):
+    """A builtin as MicroPython has it: no keyword arguments (``round(x, ndigits=1)``,
+    ``pow(b, e, mod=m)``, ``sum(xs, start=0)`` raise TypeError), at most ``most`` arguments
+    (``iter(f, sentinel)`` is CPython-only)."""
+    def call(*args, **kwargs):
+        if kwargs:
+            raise TypeError("function doesn't take keyword arguments")
+        if len(args) > most:
+            raise TypeError("function takes %d positional arguments but %d were given"
+                            % (most, len(args)))
+        return fn(*args)
+    call.__name__ = fn.__name__
+    return call
+
+
+_MP_BUILTIN_OVERRIDES = {"round": _positional_only(round, 2), "pow": _positional_only(pow, 3),
+                         "sum": _positional_only(sum, 2), "iter": _positional_only(iter, 1)}
+
 _MP_OVERRIDES = {
     "json": {"loads": _json_loads, "load": _json_load, "dumps": _json_dumps, "dump": _json_dump},
     "struct": {name: _mp_struct_call(getattr(struct, name))
@@ -230,6 +248,7 @@ class Board:
         self.sys = _make_sys(self, dev.profile)
         self.builtins = {name: value for name, value in vars(builtins).items()
                          if name in _MP_BUILTINS or name.startswith("__")}
+        self.builtins.update(_MP_BUILTIN_OVERRIDES)
         self.builtins.update(__import__=self._import, open=self.fs.open, print=self._print,
                              const=lambda value: value)
 
@@ -248,14 +267,13 @@ class Board:
         dev.serial.write(data)
         dev.charge(len(data) * dev.cost.usb_byte_us)
 
-    def _print(self, *args, sep=" ", end="\n", file=None, flush=False):
+    def _print(self, *args, sep=" ", end="\n", file=None):
+        """MicroPython's print: ``sep``, ``end``, ``file`` only (``flush=`` is a TypeError)."""
         if file is not None and file is not self.sys.stdout:
-            return builtins.print(*args, sep=sep, end=end, file=file, flush=flush)
+            return builtins.print(*args, sep=sep, end=end, file=file)
         buf = io.StringIO()
         builtins.print(*args, sep=sep, end=end, file=buf)
         self.sys.stdout.write(buf.getvalue())
-        if flush:
-            sys.stdout.flush()
 
     # imports ----------------------------------------------------------------
     def _import(self, name, globals=None, locals=None, fromlist=(), level=0):

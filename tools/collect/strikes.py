@@ -46,6 +46,7 @@ class StrikeSegmenter:
                  detector_settings=None, keep_s=4.0):
         from host_emulator.openmv.ulab import numpy as unp
         self._unp = unp
+        self._settings = detector_settings
         self.detector = firmware_detector(detector_settings)
         self.clip = int(clip_s * RATE)
         self.pre = int(pre_s * RATE)
@@ -90,6 +91,7 @@ class StrikeSegmenter:
             self.pending = []
             self.buf = np.zeros(0, np.int16)
             self.base = self.scanned = self.next = start
+            self.detector = firmware_detector(self._settings)   # as the feature code: fresh after a gap
         self.buf = np.concatenate([self.buf, samples[self.next - start:]])
         self.next = start + len(samples)
         return out + self._scan()
