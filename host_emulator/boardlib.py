@@ -329,7 +329,9 @@ class Board:
         elif name == "sys":
             mod = self.sys
         elif name in _STDLIB:
-            mod = _mp_module(_STDLIB[name])
+            target = _STDLIB[name]          # ustruct is struct, as on the board
+            mod = self.modules.get(target) or _mp_module(target)
+            self.modules[target] = mod
         else:
             return self._load_board(name)
         self.modules[name] = mod
@@ -406,9 +408,7 @@ class Board:
         if isinstance(exc, SyntaxError) and exc.filename and self.owns(exc.filename):
             lines.append('  File "%s", line %s\n' % (self.board_path(exc.filename), exc.lineno))
             exc = SyntaxError(exc.msg)
-        kind = next(k for k in type(exc).__mro__ if k.__module__ == "builtins").__name__
-        if kind == "ModuleNotFoundError":
-            kind = "ImportError"
+        kind = next(k for k in type(exc).__mro__ if k.__name__ in _MP_BUILTINS).__name__
         text = str(exc)
         lines.append("%s: %s\n" % (kind, text) if text else "%s: \n" % kind)
         return "".join(lines)

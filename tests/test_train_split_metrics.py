@@ -42,7 +42,7 @@ def test_block_split_is_seeded():
 def test_block_split_rejects_bad_arguments():
     with pytest.raises(ValueError, match="sum to 1"):
         block_split(1000, fractions=(0.8, 0.3, 0.1))
-    with pytest.raises(ValueError, match="at least 40"):
+    with pytest.raises(ValueError, match="need at least 150 samples for a 3-way split"):
         block_split(30)
 
 
@@ -103,3 +103,10 @@ def test_block_errors_scores_each_contiguous_test_run():
     blocks = block_errors(y, pred, index, np.ones(3))
     assert [(b["start"], b["stop"], b["n"]) for b in blocks] == [(3, 6, 3), (10, 12, 2)]
     assert blocks[0]["mae_fx"] == 1.0 and blocks[0]["mae_fy"] == 0.0 and blocks[1]["mae_fy"] == 2.0
+
+
+def test_a_small_recording_keeps_frames_in_every_set():
+    """A few hundred rig frames: fewer, longer blocks, so the gaps do not empty val or test."""
+    tr, va, te = block_split(300, n_blocks=40, gap=5, seed=0)
+    assert len(tr) > 150 and len(va) >= 20 and len(te) >= 20
+    assert not set(tr) & set(va) and not set(va) & set(te)

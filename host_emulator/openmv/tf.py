@@ -13,7 +13,9 @@ Sources: ``../shared/research/openmv_api.md`` 4a (``openmv/openmv@v4.5.5:src/omv
 - Image input: :func:`host_emulator.openmv.image.model_input_pixels`; float32 inputs get
   ``pixel * (1.0f/255.0f)``, int8 inputs ``pixel ^ 0x80``, uint8 the raw pixel.
 - ``regression(model, data)`` as in v4.4.0-v4.4.2: ``data`` must be an ``array.array`` whose
-  length equals ``input_width()``; its values fill the input tensor in order (a ``[1, N]`` model
+  length equals ``input_width()``; its memory, read as float32 whatever the typecode (the C
+  code casts the items to ``float *``, ``openmv/openmv:src/omv/modules/py_tf.c``
+  ``py_tf_regression``), fills the input tensor in order (a ``[1, N]`` model
   has input_height 1 and input_width N, so ``array.array('f', N floats)`` is the way to feed the
   13-MFCC terrain model). Quantized inputs store ``int(x / scale + zero_point)`` truncated to 8
   bits (inferred, as in v4.5.3+).
@@ -276,7 +278,7 @@ class tf_model:
             raise ValueError("Input array size is not same as model input size!")
         info = self._tflm.inputs[0]
         tensor = np.zeros(info.shape, info.dtype).reshape(-1)
-        values = np.array([float(v) for v in data], np.float32)
+        values = _as_float32_buffer(data)
         if info.dtype == np.float32:
             tensor[:len(values)] = values
         else:
@@ -290,6 +292,18 @@ class tf_model:
 
     def detect(self, img, roi=None, thresholds=None, invert=False):
         raise NotImplementedError("emulator: tf detect() is not emulated")
+
+
+def _as_float32_buffer(data):
+    """The array's memory read as float32, as ``py_tf_regression`` does (``float *`` over the
+    items, no typecode check): ``array('f')`` gives its values, ``array('i', [1])`` the float
+    whose bits are 1. Arrays of 1- or 2-byte items make the board read past their end."""
+    view = memoryview(data)     # board arrays hide .itemsize/.typecode as MicroPython does
+    if view.itemsize != 4:
+        raise NotImplementedError(
+            "emulator: tf.regression reads array('%s') as float32 and runs past its %d bytes "
+            "on the board; pass array('f')" % (view.format, view.nbytes))
+    return np.frombuffer(view.tobytes(), "<f4").astype(np.float32)
 
 
 def _steps(start, length, window, overlap):

@@ -2,7 +2,9 @@
 
 Facts (``openmv_api.md`` section 5; ``openmv/micropython@fff2e1fb5:extmod/modtime.c`` and
 ``src/omv/modules/py_clock.c``): ticks wrap at 2**30 (the small-int mask) and ``ticks_diff``
-is signed; ``sleep`` takes floats; ``clock()`` returns a Clock whose ``fps()`` is the
+is signed; ``sleep`` takes floats, while ``sleep_ms``, ``sleep_us`` and ``ticks_add`` take
+ints only (``mp_obj_get_int``: a float raises TypeError "can't convert float to int", checked
+on the MicroPython unix port); ``clock()`` returns a Clock whose ``fps()`` is the
 cumulative average since creation or ``reset()`` in whole milliseconds (inf when no time has
 passed). ``time()`` counts seconds since the board's RTC epoch (2000-01-01 as MicroPython's
 epoch), which starts at boot here.
@@ -30,25 +32,36 @@ def ticks_cpu():
     return (runtime.device().now_us() * (_CPU_HZ // 1_000_000)) & _MASK
 
 
+def _int(value):
+    """``mp_obj_get_int``: ints and bools only."""
+    if isinstance(value, int):
+        return int(value)
+    raise TypeError("can't convert %s to int" % type(value).__name__)
+
+
 def ticks_add(ticks, delta):
-    return (ticks + delta) & _MASK
+    return (_int(ticks) + _int(delta)) & _MASK
 
 
 def ticks_diff(end, start):
     return ((end - start + _HALF) & _MASK) - _HALF
 
 
-def sleep_us(us):
+def _sleep_us(us):
     dev = runtime.device()
-    dev.wait_until(dev.now_us() + max(0, int(us)))
+    dev.wait_until(dev.now_us() + max(0, us))
+
+
+def sleep_us(us):
+    _sleep_us(_int(us))
 
 
 def sleep_ms(ms):
-    sleep_us(int(ms) * 1000)
+    _sleep_us(_int(ms) * 1000)
 
 
 def sleep(seconds):
-    sleep_us(int(seconds * 1_000_000))
+    _sleep_us(int(seconds * 1_000_000))
 
 
 def time():

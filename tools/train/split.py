@@ -8,18 +8,23 @@ and ``gap`` frames are dropped on each side of a boundary between blocks of diff
 import numpy as np
 
 
-def block_split(n, fractions=(0.8, 0.1, 0.1), n_blocks=40, gap=5, seed=0):
+def block_split(n, fractions=(0.8, 0.1, 0.1), n_blocks=40, gap=5, seed=0, min_block=50):
     """Indices (train, val, test) into ``n`` time-ordered samples.
 
     Each set gets ``round(fraction * n_blocks)`` whole blocks (at least one for a non-zero
     fraction); blocks are of near-equal length. ``gap`` samples next to a block of another set
-    are left out of both, so no two sets hold neighbouring frames.
+    are left out of both, so no two sets hold neighbouring frames. A small recording (a few
+    hundred rig frames) gets fewer blocks, each at least ``min_block`` samples long, so every
+    set keeps frames after the gaps.
     """
     fractions = np.asarray(fractions, dtype=float)
     if fractions.ndim != 1 or np.any(fractions < 0) or not np.isclose(fractions.sum(), 1.0):
         raise ValueError("fractions must be non-negative and sum to 1, got %r" % (tuple(fractions),))
-    if n < n_blocks:
-        raise ValueError("need at least %d samples for %d blocks, got %d" % (n_blocks, n_blocks, n))
+    sets = int(np.count_nonzero(fractions))
+    n_blocks = max(sets, min(n_blocks, n // min_block))
+    if n < sets * max(min_block, 4 * gap):
+        raise ValueError("need at least %d samples for a %d-way split by time blocks, got %d"
+                         % (sets * max(min_block, 4 * gap), sets, n))
     counts = np.maximum(np.round(fractions * n_blocks).astype(int), (fractions > 0).astype(int))
     counts[int(np.argmax(counts))] += n_blocks - counts.sum()
     owner = np.repeat(np.arange(len(fractions)), counts)
