@@ -294,3 +294,17 @@ def test_strikes_are_segmented_by_the_firmware_detector_into_labelled_clips(rig_
     # training's feature code finds the same onset in each stored clip
     _, onsets = features.audio_features(samples, progress=False, return_onsets=True)
     assert [o for o, _ in onsets] == [c["onset"] for c in clips.clips]
+
+
+@pytest.mark.train
+def test_the_recording_trains_with_the_training_command_unchanged(rig_run, tmp_path):
+    """`python -m tools.train force` on the rig's recording writes a model and its report."""
+    models, reports = tmp_path / "models", tmp_path / "reports"
+    done = subprocess.run(
+        [sys.executable, "-m", "tools.train", "force", "--data", str(rig_run["dir"] / "force"),
+         "--models", str(models), "--reports", str(reports), "--other-unit-frames", "0",
+         "--table1-epochs", "0", "--no-int8"],
+        capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (models / "force.tflite").stat().st_size > 90_000
+    assert "MAE fx (N)" in (reports / "training.md").read_text()

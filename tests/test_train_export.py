@@ -129,7 +129,7 @@ def test_a_folded_input_standardisation_gives_the_same_outputs_and_the_same_grap
     std = force.Standardiser.fit(raw)
     folded = force.fold_standardiser(model, std)
     ref = force.predict(model, std.transform(raw[:64]))
-    np.testing.assert_allclose(force.predict(folded, raw[:64]), ref, atol=1e-5)
+    np.testing.assert_allclose(force.predict(folded, raw[:64]), ref, atol=export.TOLERANCE)
     assert not np.allclose(force.predict(model, raw[:64]), ref, atol=1e-2)   # the folding matters
     data = export.to_tflite(folded)
     assert export.op_names(data) == ["FULLY_CONNECTED", "RESHAPE"]
@@ -137,10 +137,10 @@ def test_a_folded_input_standardisation_gives_the_same_outputs_and_the_same_grap
 
 
 def test_the_recipe_returns_a_model_on_raw_inputs_that_learns():
-    rng = np.random.default_rng(1)
-    x = (0.4 + 0.1 * rng.random((512, 30, 45, 1), dtype=np.float32)).astype(np.float32)
-    y = np.stack([x[:, :15].mean((1, 2, 3)), x[:, 15:].mean((1, 2, 3)), x[:, :, :20].mean((1, 2, 3))], 1)
-    y = ((y - y.min(0)) / np.ptp(y, 0)).astype(np.float32)
+    rng = np.random.default_rng(1)                        # three "forces" shifting fixed patterns
+    y = rng.random((512, 3)).astype(np.float32)
+    x = 0.4 + 0.05 * (y @ rng.standard_normal((3, 1350))) + 0.01 * rng.standard_normal((512, 1350))
+    x = x.reshape(512, 30, 45, 1).astype(np.float32)
     force.seed_everything(0)
     recipe = dict(force.RECIPE, epochs=8, batch=64)
     model, hist = force.train(force.CHOSEN, x[:384], y[:384], x[384:], y[384:], recipe)

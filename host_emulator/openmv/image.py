@@ -184,9 +184,16 @@ class Image:
         if not (0 <= x < self._w and 0 <= y < self._h):
             return None
         value = int(_view(self)[y, x]) if self._fmt != BINARY else _get_bit(self, x, y)
-        if self._fmt == RGB565 and (rgbtuple is None or rgbtuple):
-            return _rgb565_to_rgb888(value)
-        return value
+        if rgbtuple is None:
+            rgbtuple = self._fmt == RGB565
+        if not rgbtuple:
+            return value
+        # py_image_get_pixel: every format goes through RGB565 for the tuple
+        if self._fmt == GRAYSCALE:
+            value = int(gray_to_rgb565(np.uint8(value)))
+        elif self._fmt == BINARY:
+            value = 0xFFFF if value else 0
+        return _rgb565_to_rgb888(value)
 
     def set_pixel(self, x, y=None, color=-1):
         if y is None or isinstance(x, (tuple, list)):
@@ -244,10 +251,17 @@ def _view(img, w=None, h=None, fmt=None):
     return np.frombuffer(img._store, "<u4", ((w + 31) // 32) * h).reshape(h, -1)
 
 
+def _int(value):
+    """``mp_obj_get_int``: coordinates and colours must be ints (a float is a TypeError)."""
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    raise TypeError("can't convert %s to int" % type(value).__name__)
+
+
 def _xy(x, y):
     if y is None:
         x, y = x
-    return int(x), int(y)
+    return _int(x), _int(y)
 
 
 def _get_bit(img, x, y):
@@ -272,12 +286,12 @@ def _rgb888_to_y(r, g, b):
 def _color_value(fmt, color):
     """Raw pixel value for a colour argument: an int is the raw value, a tuple is RGB888."""
     if isinstance(color, (tuple, list)):
-        r, g, b = (int(c) & 0xFF for c in color)
+        r, g, b = (_int(c) & 0xFF for c in color)
         if fmt == RGB565:
             return ((r >> 3) << 11) | ((g >> 2) << 5) | (b >> 3)
         y = _rgb888_to_y(r, g, b)
         return y if fmt == GRAYSCALE else int(y > 127)
-    color = int(color)
+    color = _int(color)
     return color & {GRAYSCALE: 0xFF, RGB565: 0xFFFF, BINARY: 1}[fmt]
 
 

@@ -1,0 +1,127 @@
+"""The emulator is never kinder than the board: what fails on the board fails here too.
+
+Sources: the MicroPython unix port of the venv (``.venv/bin/micropython``, v1.29) for the
+language and standard modules (``dir()`` of each, and the calls below run on it: see
+``test_board_name_lists_are_micropythons_own``); ``openmv_api.md`` section 5 and
+``extmod/modtime.c`` for ``time``; ``openmv/openmv:src/omv/modules/py_tf.c``
+(``py_tf_regression`` casts the array's items to ``float *``) for ``tf.regression``.
+"""
+
+import array
+import subprocess
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from host_emulator import boardlib, runner
+from host_emulator.openmv import tf, utime
+
+ROOT = Path(__file__).resolve().parents[1]
+MICROPYTHON = ROOT / ".venv" / "bin" / "micropython"
+TERRAIN = str(ROOT / "models" / "terrain.tflite")
+
+
+def run_board(tmp_path, code):
+    script = tmp_path / "main.py"
+    script.write_text(textwrap.dedent(code))
+    sent = bytearray()
+    result = runner.run(str(script), on_tx=lambda data, t_us: sent.extend(data))
+    return result, sent.decode("latin-1").replace("\r\n", "\n").strip().splitlines()
+
+
+def outcome(tmp_path, expr):
+    """What board code gets from evaluating ``expr``: 'ok' or 'ExceptionName: text'."""
+    result, out = run_board(tmp_path, """
+        import array, collections, json, math, struct
+        try:
+            %s
+            print("ok")
+        except Exception as e:
+            print("%%s: %%s" %% (type(e).__name__, e))
+    """ % expr)
+    assert result.exit_code == 0, result.error
+    return out[-1]
+
+
+@pytest.mark.skipif(not MICROPYTHON.is_file(), reason=".venv/bin/micropython absent")
+def test_board_name_lists_are_micropythons_own():
+    """Every name board code may use exists in real MicroPython (the lists are not kinder)."""
+    modules = sorted(boardlib._MP_MEMBERS)
+    code = "import builtins\nprint(' '.join(dir(builtins)))\n" + "".join(
+        "import %s\nprint(' '.join(dir(%s)))\n" % (m, m) for m in modules)
+    lines = subprocess.run([str(MICROPYTHON), "-c", code], capture_output=True, text=True,
+                           timeout=30, check=True).stdout.splitlines()
+    assert boardlib._MP_BUILTINS <= set(lines[0].split())
+    for name, line in zip(modules, lines[1:]):
+        assert set(boardlib._MP_MEMBERS[name].split()) <= set(line.split()), name
+
+
+@pytest.mark.parametrize("expr, expected", [
+    ("format(1, '02d')", "NameError: name 'format' isn't defined"),
+    ("vars()", "NameError: name 'vars' isn't defined"),
+    ("FileNotFoundError", "NameError: name 'FileNotFoundError' isn't defined"),
+    ("print('x', flush=True)", "TypeError: "),
+    ("round(1.25, ndigits=1)", "TypeError: function doesn't take keyword arguments"),
+    ("sum([1, 2], start=1)", "TypeError: function doesn't take keyword arguments"),
+    ("pow(2, 3, mod=5)", "TypeError: function doesn't take keyword arguments"),
+    ("iter(lambda: 1, 1)", "TypeError: function takes 1 positional arguments but 2 were given"),
+    ("collections.defaultdict(list)", "AttributeError: "),
+    ("struct.Struct('<h')", "AttributeError: "),
+    ("struct.pack('<?', True)", "ValueError: bad typecode"),
+    ("math.prod([1, 2])", "AttributeError: "),
+    ("json.dumps({'a': 1}, indent=2)", "TypeError: "),
+    ("json.dumps({'a': 1}, sort_keys=True)", "TypeError: "),
+    ("json.loads('[NaN]')", "ValueError: syntax error in JSON"),
+    ("array.array('h', [1]).itemsize", "AttributeError: 'array' object has no attribute 'itemsize'"),
+    ("array.array('h', [1]).tobytes()", "AttributeError: 'array' object has no attribute 'tobytes'"),
+    ("array.array('u')", "ValueError: bad typecode"),
+])
+def test_cpython_only_builtins_and_members_fail_as_on_the_board(tmp_path, expr, expected):
+    # expected: the unix port's outcome; CPython's NameError text differs, so only its kind
+    got = outcome(tmp_path, expr)
+    prefix = "NameError: " if expected.startswith("NameError") else expected
+    assert got.startswith(prefix), got
+
+
+@pytest.mark.parametrize("expr", [
+    "assert bytes(array.array('h', [1, -1])) == b'\\x01\\x00\\xff\\xff'",
+    "assert json.dumps({'a': [1, None]}, (',', ':')) == '{\"a\":[1,null]}'",
+    "assert json.loads(b'{\"a\": 1.5}') == {'a': 1.5}",
+    "assert struct.unpack_from('<hB', b'\\x01\\x00\\x07', 0) == (1, 7)",
+    "assert round(2.5) == 2 and sum([1, 2], 3) == 6 and math.isclose(1.0, 1.0)",
+    "import ustruct, ujson, uarray; assert ustruct is struct and ujson is json",
+])
+def test_what_micropython_has_still_works(tmp_path, expr):
+    assert outcome(tmp_path, expr) == "ok"
+
+
+def test_tracebacks_name_micropython_exception_kinds(tmp_path):
+    # CPython raises FileNotFoundError; MicroPython has only OSError
+    result, _ = run_board(tmp_path, "open('/missing.txt')\n")
+    assert result.exit_code == 1
+    assert result.error.splitlines()[-1].startswith("OSError: ")
+
+
+def test_time_ms_and_us_calls_take_ints_only(dev):
+    # modtime.c uses mp_obj_get_int: "can't convert float to int" on the board
+    for call in (lambda: utime.sleep_ms(1.5), lambda: utime.sleep_us(2.5),
+                 lambda: utime.ticks_add(utime.ticks_ms(), 0.5)):
+        with pytest.raises(TypeError, match="can't convert float to int"):
+            call()
+    t0 = dev.now_us()
+    utime.sleep(0.0015)             # sleep takes floats
+    utime.sleep_ms(True)            # bools are ints
+    assert dev.now_us() - t0 == pytest.approx(2500, abs=50)
+
+
+def test_regression_reads_the_array_memory_as_float32(dev44):
+    model = tf.load(TERRAIN)
+    n = model.input_width()
+    floats = array.array("f", [1.0] * n)
+    as_ints = array.array("i", bytes(floats))      # the same 4-byte patterns, typecode 'i'
+    assert model.regression(as_ints) == model.regression(floats)
+    # value-converting array('i', [1] * n) would equal the floats; the board reads bits
+    assert model.regression(array.array("i", [1] * n)) != model.regression(floats)
+    with pytest.raises(NotImplementedError, match=r"array\('h'\)"):
+        model.regression(array.array("h", [1] * n))
