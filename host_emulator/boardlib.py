@@ -24,6 +24,7 @@ point "between statements" where the device delivers scheduled callbacks.
 import array
 import builtins
 import contextlib
+import hashlib
 import importlib
 import io
 import json
@@ -54,7 +55,7 @@ _STDLIB = {
 _FILESYSTEM = ("os", "uos")
 
 # What MicroPython itself offers, from ``dir()`` on the MicroPython unix port (v1.29, the
-# project's .venv/bin/micropython; the stm32 port has no more than this). Board code sees only
+# project's .venv/bin/micropython; the stm32 builds may have fewer). Board code sees only
 # these names, so a CPython-only builtin (``format``, ``vars``, ``FileNotFoundError``...) or
 # module member (``collections.defaultdict``, ``struct.Struct``, ``math.prod``...) raises
 # NameError / AttributeError here as it does on the board.
@@ -165,7 +166,33 @@ def _positional_only(fn, most):
 _MP_BUILTIN_OVERRIDES = {"round": _positional_only(round, 2), "pow": _positional_only(pow, 3),
                          "sum": _positional_only(sum, 2), "iter": _positional_only(iter, 1)}
 
+
+class _MPHash:
+    """A MicroPython hashlib object: ``update`` and ``digest`` only (no ``hexdigest``)."""
+
+    __slots__ = ("_h",)
+
+    def __init__(self, algorithm, data=None):
+        self._h = hashlib.new(algorithm)
+        if data is not None:
+            self._h.update(data)
+
+    def update(self, data):
+        self._h.update(data)
+
+    def digest(self):
+        return self._h.digest()
+
+
+def _mp_hash(algorithm):
+    def make(data=None):
+        return _MPHash(algorithm, data)
+    make.__name__ = algorithm
+    return make
+
+
 _MP_OVERRIDES = {
+    "hashlib": {name: _mp_hash(name) for name in ("md5", "sha1", "sha256")},
     "json": {"loads": _json_loads, "load": _json_load, "dumps": _json_dumps, "dump": _json_dump},
     "struct": {name: _mp_struct_call(getattr(struct, name))
                for name in ("calcsize", "pack", "pack_into", "unpack", "unpack_from")},

@@ -47,7 +47,7 @@ def test_u_aliases_and_ulab_from_import(tmp_path):
     result, out = run_board(tmp_path, """
         import ustruct, struct, ujson, ubinascii, uhashlib, uarray
         print(ustruct is struct, ujson.dumps([1]), ubinascii.hexlify(b"\\x01"))
-        print(uhashlib.sha256(b"").digest()[:2], uarray.array("h", [1]).itemsize)
+        print(uhashlib.sha256(b"").digest()[:2], len(bytes(uarray.array("h", [1]))))
         from ulab import numpy as np
         from ulab import utils
         print(np.__name__.endswith("ulab.numpy"), utils.__name__.endswith("ulab.utils"))

@@ -4,7 +4,8 @@ Sources: the MicroPython unix port of the venv (``.venv/bin/micropython``, v1.29
 language and standard modules (``dir()`` of each, and the calls below run on it: see
 ``test_board_name_lists_are_micropythons_own``); ``openmv_api.md`` section 5 and
 ``extmod/modtime.c`` for ``time``; ``openmv/openmv:src/omv/modules/py_tf.c``
-(``py_tf_regression`` casts the array's items to ``float *``) for ``tf.regression``.
+(``py_tf_regression`` casts the array's items to ``float *``) for ``tf.regression``;
+``src/omv/modules/py_image.c`` (``py_image_get_pixel``/``set_pixel``) for pixels.
 """
 
 import array
@@ -15,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from host_emulator import boardlib, runner
-from host_emulator.openmv import tf, utime
+from host_emulator.openmv import image, tf, utime
 
 ROOT = Path(__file__).resolve().parents[1]
 MICROPYTHON = ROOT / ".venv" / "bin" / "micropython"
@@ -33,7 +34,7 @@ def run_board(tmp_path, code):
 def outcome(tmp_path, expr):
     """What board code gets from evaluating ``expr``: 'ok' or 'ExceptionName: text'."""
     result, out = run_board(tmp_path, """
-        import array, collections, json, math, struct
+        import array, collections, hashlib, json, math, struct
         try:
             %s
             print("ok")
@@ -76,6 +77,7 @@ def test_board_name_lists_are_micropythons_own():
     ("array.array('h', [1]).itemsize", "AttributeError: 'array' object has no attribute 'itemsize'"),
     ("array.array('h', [1]).tobytes()", "AttributeError: 'array' object has no attribute 'tobytes'"),
     ("array.array('u')", "ValueError: bad typecode"),
+    ("hashlib.sha256(b'a').hexdigest()", "AttributeError: "),
 ])
 def test_cpython_only_builtins_and_members_fail_as_on_the_board(tmp_path, expr, expected):
     # expected: the unix port's outcome; CPython's NameError text differs, so only its kind
@@ -91,6 +93,7 @@ def test_cpython_only_builtins_and_members_fail_as_on_the_board(tmp_path, expr, 
     "assert struct.unpack_from('<hB', b'\\x01\\x00\\x07', 0) == (1, 7)",
     "assert round(2.5) == 2 and sum([1, 2], 3) == 6 and math.isclose(1.0, 1.0)",
     "import ustruct, ujson, uarray; assert ustruct is struct and ujson is json",
+    "assert hashlib.sha256(b'a').digest()[:2] == bytes([0xCA, 0x97])",
 ])
 def test_what_micropython_has_still_works(tmp_path, expr):
     assert outcome(tmp_path, expr) == "ok"
@@ -125,3 +128,43 @@ def test_regression_reads_the_array_memory_as_float32(dev44):
     assert model.regression(array.array("i", [1] * n)) != model.regression(floats)
     with pytest.raises(NotImplementedError, match=r"array\('h'\)"):
         model.regression(array.array("h", [1] * n))
+
+
+def test_get_pixel_rgbtuple_goes_through_rgb565_for_every_format(dev):
+    # py_image_get_pixel (openmv/openmv src/omv/modules/py_image.c): GRAYSCALE with
+    # rgbtuple=True is COLOR_GRAYSCALE_TO_RGB565 then the 5/6/5 -> 8-bit expansion
+    gray = image.Image(4, 2, image.GRAYSCALE)
+    gray.set_pixel(1, 1, 128)
+    assert gray.get_pixel(1, 1) == 128
+    assert gray.get_pixel(1, 1, rgbtuple=True) == (132, 130, 132)
+    rgb = image.Image(4, 2, image.RGB565)
+    rgb.set_pixel(0, 0, (255, 0, 0))
+    assert rgb.get_pixel(0, 0) == (255, 0, 0)
+    assert rgb.get_pixel(0, 0, rgbtuple=False) == 0xF800
+
+
+def test_pixel_coordinates_and_colours_must_be_ints(dev):
+    # mp_obj_get_int in get_pixel/set_pixel and py_helper_keyword_color
+    img = image.Image(4, 2, image.GRAYSCALE)
+    for call in (lambda: img.get_pixel(1.0, 0), lambda: img.set_pixel(0, 1.5, 3),
+                 lambda: img.set_pixel(0, 0, 200.0), lambda: img.set_pixel(0, 0, (1.0, 2, 3))):
+        with pytest.raises(TypeError, match="can't convert float to int"):
+            call()
+    assert img.set_pixel(True, 1, 7).get_pixel(1, 1) == 7
+
+
+def test_stream_write_needs_a_buffer_and_delay_an_int(tmp_path):
+    """pyb stream write goes through mp_get_buffer_raise; pyb.delay takes an int (mp_obj_get_int)."""
+    from host_emulator import runtime
+    from host_emulator.openmv import pyb
+    previous = runtime.device()
+    runtime.set_device(runtime.Device("4.4"))
+    try:
+        vcp = pyb.USB_VCP()
+        with pytest.raises(TypeError, match="object with buffer protocol required"):
+            vcp.write([1, 2])
+        assert vcp.write(b"ok") == 2 and vcp.write(bytearray(3)) == 3
+        with pytest.raises(TypeError, match="can't convert float to int"):
+            pyb.delay(1.5)
+    finally:
+        runtime.set_device(previous)

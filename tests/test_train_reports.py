@@ -27,6 +27,7 @@ def _summary():
         "force": {"structure": "30x45, 16, 128", "params": 24755, "macs": 24032, "epochs": 50,
                   "split": {"blocks": 40, "gap": 5}, "test": err, "train": _errors(1.0), "val": _errors(3.0),
                   "recipe": {"lr": 0.01, "batch": 512, "epochs": 120, "patience": 12, "standardise": True},
+                  "config": {"l2": 0.001, "dropout": 0.0},
                   "test_blocks": [dict(_errors(4.0), start=100, stop=550)],
                   "ridge": {"alpha": 10.0, "test": _errors(5.0), "val": _errors(6.0),
                             "test_blocks": [dict(_errors(7.0), start=100, stop=550)]}, "table_i": rows,
@@ -49,7 +50,8 @@ def test_report_sets_virtual_results_beside_the_published_ones(tmp_path):
     for published in ("1.86", "1.92", "2.05"):
         assert "| %s |" % published in md
     assert "ridge baseline (alpha 10)" in md
-    assert "Recipe: Adam lr 0.01, batch 512, epoch cap 120, early-stopping patience 12; inputs standardised" in md
+    assert ("Recipe: Adam lr 0.01, batch 512, epoch cap 120, early-stopping patience 12, L2 0.001, dropout 0; "
+            "inputs standardised") in md
     assert "| FC network, every 4th training frame | 1.00 / 1.00 / 1.00 |" in md
     assert "| ridge, validation | 6.00 / 6.00 / 6.00 |" in md
     assert "| 100-550 | 2 | 4.00 / 4.00 / 4.00 | 7.00 / 7.00 / 7.00 |" in md

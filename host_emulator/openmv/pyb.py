@@ -60,6 +60,18 @@ def _as_bytes(data):
     return bytes(data)
 
 
+def _buffer(data):
+    """Stream ``write`` takes only objects with the buffer protocol (``mp_get_buffer_raise``)."""
+    if isinstance(data, str):
+        return data.encode()
+    if isinstance(data, (bytes, bytearray, memoryview)) or hasattr(data, "__buffer__"):
+        return bytes(data)
+    try:
+        return bytes(memoryview(data))
+    except TypeError:
+        raise TypeError("object with buffer protocol required") from None
+
+
 class _Stream:
     """Shared stream methods over the device's serial port."""
 
@@ -159,7 +171,7 @@ class USB_VCP(_Stream):
 
     def write(self, buf):
         dev = runtime.device()
-        data = _as_bytes(buf)
+        data = _buffer(buf)
         dev.charge(dev.cost.call_us)
         if self._state()["flow"] & self.CTS:
             n = dev.serial.queue(data, 0)
@@ -207,7 +219,7 @@ class UART(_Stream):
 
     def write(self, buf):
         dev = runtime.device()
-        data = _as_bytes(buf)
+        data = _buffer(buf)
         dev.charge(dev.cost.call_us + len(data) * self._frame_bits * 1e6 / self._baud)
         return dev.serial.emit(data)
 
@@ -242,8 +254,10 @@ def elapsed_micros(start):
 
 
 def delay(ms):
+    if not isinstance(ms, int):
+        raise TypeError("can't convert %s to int" % type(ms).__name__)
     dev = runtime.device()
-    dev.wait_until(dev.now_us() + int(ms) * 1000)
+    dev.wait_until(dev.now_us() + ms * 1000)
 
 
 def udelay(us):

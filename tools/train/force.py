@@ -10,14 +10,14 @@ Training recipe (:data:`RECIPE`, chosen on the validation blocks of the virtual 
 docs/training.md): inputs standardised per pixel on the training frames (:class:`Standardiser`)
 and the standardisation folded exactly into the first Dense layer afterwards
 (:func:`fold_standardiser`), so the deployed graph still takes ``pixel/255`` and stays RESHAPE +
-FULLY_CONNECTED; Adam at lr 1e-2 with batches of 512.
+FULLY_CONNECTED; L2 1e-3 on the hidden Dense kernels; Adam at lr 3e-3 with batches of 256.
 """
 import numpy as np
 
 from host_emulator.runtime import CostModel
 
-CHOSEN = {"input": (30, 45), "first": 16, "hidden": (128,), "dropout": 0.0, "l2": 0.0}
-RECIPE = {"lr": 1e-2, "batch": 512, "epochs": 120, "patience": 12, "standardise": True}
+CHOSEN = {"input": (30, 45), "first": 16, "hidden": (128,), "dropout": 0.0, "l2": 1e-3}
+RECIPE = {"lr": 3e-3, "batch": 256, "epochs": 120, "patience": 12, "standardise": True}
 
 # Table I as published (validation MAE on normalised labels, on-board time in us, 1,000 runs).
 PUBLISHED_TABLE_I = [
@@ -36,7 +36,7 @@ def grid(quick=False):
     """The search space of ``make grid`` (like the published one) as a list of configs.
 
     Inputs 30x45 and 60x90; first layer 4, 8, 16; hidden widths 32-256 in one or two layers;
-    dropout 0 / 0.2; L2 0 / 1e-4. ``quick`` keeps the published Table I structures only.
+    dropout 0 / 0.2; L2 0 / 1e-3. ``quick`` keeps the published Table I structures only.
     """
     if quick:
         return [dict(CHOSEN, input=i, first=f, hidden=h) for i, f, h, *_ in PUBLISHED_TABLE_I]
@@ -46,7 +46,7 @@ def grid(quick=False):
             for width in (32, 64, 128, 256):
                 for depth in (1, 2):
                     for dropout in (0.0, 0.2):
-                        for l2 in (0.0, 1e-4):
+                        for l2 in (0.0, 1e-3):
                             out.append({"input": size, "first": first, "hidden": (width,) * depth,
                                         "dropout": dropout, "l2": l2})
     return out

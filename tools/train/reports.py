@@ -145,11 +145,12 @@ def _errors_table(named):
                    "% of range fx / fy / fz", "frames"], rows)
 
 
-def _recipe(r):
+def _recipe(r, config):
     if not r:
         return []
-    return ["Recipe: Adam lr %g, batch %d, epoch cap %d, early-stopping patience %d; inputs %s." % (
-        r["lr"], r["batch"], r["epochs"], r["patience"],
+    return ["Recipe: Adam lr %g, batch %d, epoch cap %d, early-stopping patience %d, L2 %g, dropout %g; "
+            "inputs %s." % (r["lr"], r["batch"], r["epochs"], r["patience"], config.get("l2", 0.0),
+                            config.get("dropout", 0.0),
         "standardised per pixel on the training frames, folded into the first Dense layer at export "
         "(the deployed model still takes pixel/255)" if r["standardise"] else "pixel/255"), ""]
 
@@ -181,7 +182,7 @@ def force_section(f):
              "normalised per axis. Split 80/10/10 by %d contiguous time blocks (gap %d frames)."
              % (f["structure"], "{:,}".format(f["params"]), "{:,}".format(f["macs"]), f["epochs"],
                 f["split"]["blocks"], f["split"]["gap"]), "",
-             *_recipe(f.get("recipe")),
+             *_recipe(f.get("recipe"), f.get("config") or {}),
              "### Test error beside the published one", "",
              _errors_table([("virtual paw, FC network (float32 TFLite in TFLM)", f["test"]),
                             ("virtual paw, ridge baseline (alpha %g)" % f["ridge"]["alpha"], f["ridge"]["test"])]),
