@@ -10,6 +10,7 @@ from PIL import Image
 
 from tools import dataset
 from tools.dataset import DatasetError, DatasetWriter, load
+from tests.helpers import edit_csv
 
 
 def _write(root, n_frames=4, clips=("gravel", "snow", "gravel")):
@@ -95,13 +96,6 @@ def test_writer_rejects_bad_input(tmp_path):
     w.close()
 
 
-def _edit_csv(path, row, column, value):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    rows[row][rows[0].index(column)] = value
-    with open(path, "w", newline="") as f:
-        csv.writer(f, lineterminator="\n").writerows(rows)
-
 
 def _manifest(root, **changes):
     path = root / "manifest.json"
@@ -123,19 +117,19 @@ BREAKS = {
     "wrong version": (lambda r: _manifest(r, version=2), r"manifest.json: field version is 2, expected 1"),
     "wrong format": (lambda r: _manifest(r, format="x"), r"manifest.json: field format"),
     "unknown source": (lambda r: _manifest(r, source="web"), r"manifest.json: field source is 'web'"),
-    "nan force": (lambda r: _edit_csv(r / "frames.csv", 3, "fy", "nan"),
+    "nan force": (lambda r: edit_csv(r / "frames.csv", 3, "fy", "nan"),
                   r"frames.csv: row 3, field fy: not finite \('nan'\)"),
-    "inf force": (lambda r: _edit_csv(r / "frames.csv", 1, "fz", "inf"), r"frames.csv: row 1, field fz"),
-    "text angle": (lambda r: _edit_csv(r / "frames.csv", 2, "roll", "ten"),
+    "inf force": (lambda r: edit_csv(r / "frames.csv", 1, "fz", "inf"), r"frames.csv: row 1, field fz"),
+    "text angle": (lambda r: edit_csv(r / "frames.csv", 2, "roll", "ten"),
                    r"frames.csv: row 2, field roll: not a number"),
-    "time order": (lambda r: _edit_csv(r / "frames.csv", 2, "t_us", "0"), r"frames.csv: row 2, field t_us"),
+    "time order": (lambda r: edit_csv(r / "frames.csv", 2, "t_us", "0"), r"frames.csv: row 2, field t_us"),
     "missing frame": (lambda r: os.remove(r / "frames" / "000001.png"),
                       r"frames.csv: row 2, field frame: frame file missing: .*000001.png"),
     "wrong image size": (lambda r: Image.new("L", (160, 120)).save(r / "frames" / "000002.png"),
                          r"frames.csv: row 3, field frame: .*000002.png is 160x120, expected 240x160"),
     "colour image": (lambda r: Image.new("RGB", (240, 160)).save(r / "frames" / "000000.png"),
                      r"frames.csv: row 1, field frame: .*not 8-bit grayscale"),
-    "unknown terrain": (lambda r: _edit_csv(r / "clips.csv", 2, "terrain", "ice"),
+    "unknown terrain": (lambda r: edit_csv(r / "clips.csv", 2, "terrain", "ice"),
                         r"clips.csv: row 2, field terrain: unknown terrain 'ice'"),
     "stereo wav": (lambda r: _wav(r / "clips" / "snow_0000.wav", channels=2),
                    r"clips.csv: row 2, field clip: .*snow_0000.wav is 2 channel\(s\), 16-bit, 16000 Hz"),

@@ -2,16 +2,9 @@
 port, tools/mpstubs): what the budget's heap run (docs/budget.md) is made of, piece by piece.
 ``new``: bytes allocated with the collector off (garbage included); ``live``: bytes still held
 after a collection."""
-import json
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-MICROPYTHON = Path(sys.executable).parent / "micropython"
-STUBS = REPO / "tools" / "mpstubs"
+from tests.helpers import run_board_micropython
 
 SCRIPT = """
 import gc, json
@@ -55,13 +48,7 @@ print(json.dumps(out))
 
 @pytest.fixture(scope="module")
 def costs(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("heap")
-    (tmp / "script.py").write_text(SCRIPT)
-    path = ":".join(str(p) for p in (STUBS / "4.4", STUBS / "common", REPO / "board" / "lib"))
-    proc = subprocess.run([str(MICROPYTHON), "-X", "heapsize=1M", "script.py"], cwd=tmp,
-                          env={"MICROPYPATH": path}, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_board_micropython(tmp_path_factory.mktemp("heap"), SCRIPT, heap="1M")
 
 
 def test_stand_in_array_is_one_allocation_of_its_elements(costs):

@@ -2,15 +2,13 @@
 (unix port, ulab stand-in of tools/mpstubs) as under CPython (host_emulator.boardlib)."""
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from tests.helpers import run_board_micropython
+
 REPO = Path(__file__).resolve().parents[1]
-MICROPYTHON = Path(sys.executable).parent / "micropython"
-STUBS = REPO / "tools" / "mpstubs"
 
 # Runs on both interpreters with the board modules importable; prints one JSON line.
 SCRIPT = """
@@ -31,12 +29,7 @@ print(json.dumps({"mfcc": [float(c) for c in coeffs], "onsets": onsets,
 
 
 def run_micropython(tmp_path):
-    (tmp_path / "script.py").write_text(SCRIPT)
-    path = ":".join(str(p) for p in (STUBS / "4.4", STUBS / "common", REPO / "board" / "lib"))
-    proc = subprocess.run([str(MICROPYTHON), "-X", "heapsize=183K", "script.py"], cwd=tmp_path,
-                          env={"MICROPYPATH": path}, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_board_micropython(tmp_path, SCRIPT)
 
 
 def run_cpython(tmp_path):

@@ -1,5 +1,4 @@
 """A malformed dataset stops `python -m tools.train` with the file and row, not a traceback."""
-import csv
 import os
 import subprocess
 import sys
@@ -9,6 +8,7 @@ import pytest
 
 from tools.dataset import DatasetWriter
 from tools.train.__main__ import main
+from tests.helpers import edit_csv
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -24,13 +24,6 @@ def _dataset(root):
     return root
 
 
-def _edit_csv(path, row, column, value):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    rows[row][rows[0].index(column)] = value
-    with open(path, "w", newline="") as f:
-        csv.writer(f, lineterminator="\n").writerows(rows)
-
 
 def _run(capsys, root, cmd="force"):
     rc = main([cmd, "--data", str(root), "--models", str(root) + "_models", "--reports", str(root) + "_reports"])
@@ -40,7 +33,7 @@ def _run(capsys, root, cmd="force"):
 
 def test_nan_force_names_file_row_and_field(tmp_path, capsys):
     root = _dataset(tmp_path / "d")
-    _edit_csv(root / "frames.csv", 2, "fz", "nan")
+    edit_csv(root / "frames.csv", 2, "fz", "nan")
     rc, err = _run(capsys, root)
     assert rc == 2
     assert "frames.csv: row 2, field fz" in err and "Traceback" not in err
@@ -56,14 +49,14 @@ def test_missing_frame_file_names_the_row(tmp_path, capsys):
 
 def test_unknown_terrain_label_names_the_row(tmp_path, capsys):
     root = _dataset(tmp_path / "d")
-    _edit_csv(root / "clips.csv", 1, "terrain", "ice")
+    edit_csv(root / "clips.csv", 1, "terrain", "ice")
     rc, err = _run(capsys, root, "all")
     assert rc == 2 and "clips.csv: row 1, field terrain" in err and "'ice'" in err
 
 
 def test_the_real_cli_prints_one_line_and_exits_2(tmp_path):
     root = _dataset(tmp_path / "d")
-    _edit_csv(root / "frames.csv", 3, "fx", "oops")
+    edit_csv(root / "frames.csv", 3, "fx", "oops")
     p = subprocess.run([sys.executable, "-m", "tools.train", "force", "--data", str(root)],
                        cwd=REPO, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
