@@ -178,8 +178,6 @@ def test_pty_round_trip_survives_reconnection(tmp_path):
 
 
 def test_project_main_gets_the_deploy_layout(tmp_path):
-    if not (REPO / "board" / "main.py").exists():
-        pytest.skip("board/main.py is not written yet")
     flash = runner.stage_flash(str(tmp_path))
     names = sorted(os.listdir(flash))
     assert "main.py" in names and "lib" in names and "models" in names
