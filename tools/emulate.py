@@ -229,7 +229,7 @@ class Live:
             return
         rows = getattr(runtime.device(), "truth", None) or []
         t = Table(title="TRACE Paw firmware (emulated) - device t %.2f s"
-                  % (runtime.device().now_us() / 1e6))
+                  % (runtime.device().now_us() / 1e6), min_width=72)
         for col in ("", "fx N", "fy N", "fz N", "terrain"):
             t.add_column(col)
         if self.force is not None:
