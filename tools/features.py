@@ -144,10 +144,13 @@ def audio_features(clips, progress=True, return_onsets=False):
     return (x, onsets) if return_onsets else x
 
 
-def firmware_force_check(tflite_bytes, frames, expected_inputs, size, profiles=("4.4", "4.6")):
+def firmware_force_check(tflite_bytes, frames, expected_inputs, size, profiles=("4.4", "4.6"),
+                         reference=None, reference_frames=()):
     """Run a force model the firmware's way (sidecar, ``backend.Model``, ``force.prepare``,
     the emulator's ``tf``/``ml`` shim) on emulated images of ``frames`` and compare its outputs
-    with TFLM on ``expected_inputs`` (what training used). Returns dict(max_abs_diff, module)."""
+    with TFLM on ``expected_inputs`` (what training used). With ``reference`` (the sidecar's
+    ``input.reference``), ``force.ForceEstimator`` is fed ``reference_frames`` first (its boot
+    capture of the unloaded sole) and then ``frames``. Returns dict(max_abs_diff, module)."""
     from tools.tflm_reference import TFLM, sha256
     want = TFLM(tflite_bytes).predict(expected_inputs)
     h, w = size
@@ -161,6 +164,8 @@ def firmware_force_check(tflite_bytes, frames, expected_inputs, size, profiles=(
                        sha256=sha256(tflite_bytes), provenance={},
                        output={"names": ["fx", "fy", "fz"], "units": "N",
                                "scaling": {"min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 1.0]}})
+        if reference is not None:
+            sidecar["input"]["reference"] = reference
         with open(os.path.join(flash, "models", "force.json"), "w") as f:
             json.dump(sidecar, f)
         worst, modules = 0.0, []
@@ -171,8 +176,15 @@ def firmware_force_check(tflite_bytes, frames, expected_inputs, size, profiles=(
             backend = boardlib.load("backend", flash=flash, device=dev)
             force = boardlib.load("force", flash=flash, device=dev)
             model = backend.Model(contract)
-            got = np.array([list(model.predict_image(force.prepare(_gray(fr), contract)))
-                            for fr in frames], dtype=np.float64)
+            if reference is None:
+                got = [list(model.predict_image(force.prepare(_gray(fr), contract)))
+                       for fr in frames]
+            else:
+                est = force.ForceEstimator(contract, model)
+                for rf in reference_frames:
+                    est.estimate(_gray(rf))
+                got = [list(est.estimate(_gray(fr))) for fr in frames]
+            got = np.array(got, dtype=np.float64)
             worst = max(worst, float(np.max(np.abs(got - want))))
             modules.append(backend.GENERATION)
         return {"max_abs_diff": worst, "module": "/".join(modules)}

@@ -81,50 +81,8 @@ def firmware_check(tflite_bytes, ref_frames, frames, expected_inputs, size,
     ``input.reference`` read by ``board/lib/sidecar.py``, ``backend.Model``,
     ``force.ForceEstimator`` fed the reference frames first (its boot capture) and then
     ``frames``; compare its outputs with TFLM on ``expected_inputs`` (what training used).
-    Returns dict(max_abs_diff, module)."""
-    import json
-    import shutil
-    import tempfile
-    from host_emulator import boardlib, runtime
-    from host_emulator.openmv import image
-    from tools.train.export import TFLM, sha256
-    want = TFLM(tflite_bytes).predict(expected_inputs)
-    h, w = size
-    board = os.path.join(
-        os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "board")
-    flash = tempfile.mkdtemp(prefix="paw_flash_")
-    try:
-        shutil.copytree(os.path.join(board, "lib"), os.path.join(flash, "lib"))
-        os.makedirs(os.path.join(flash, "models"))
-        with open(os.path.join(flash, "models", "force.tflite"), "wb") as f:
-            f.write(tflite_bytes)
-        sidecar = {"contract": 1, "task": "force", "model": "force.tflite",
-                   "sha256": sha256(tflite_bytes),
-                   "provenance": {},
-                   "input": {"shape": [1, h, w, 1], "dtype": "float32",
-                             "resize": {"method": "nearest", "width": w, "height": h},
-                             "pixel_scale": "x/255", "reference": spec(len(ref_frames))},
-                   "output": {"names": ["fx", "fy", "fz"], "units": "N",
-                              "scaling": {"min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 1.0]}}}
-        with open(os.path.join(flash, "models", "force.json"), "w") as f:
-            json.dump(sidecar, f)
-        worst, modules = 0.0, []
-        for profile in profiles:
-            dev = runtime.Device(profile)
-            contract = boardlib.load("sidecar", flash=flash, device=dev).read("models/force.json",
-                                                                              "force")
-            backend = boardlib.load("backend", flash=flash, device=dev)
-            force = boardlib.load("force", flash=flash, device=dev)
-            est = force.ForceEstimator(contract, backend.Model(contract))
-
-            def frame(px):
-                return image.Image(240, 160, image.GRAYSCALE,
-                                   buffer=bytearray(np.ascontiguousarray(px, np.uint8).tobytes()))
-            for rf in ref_frames:
-                est.estimate(frame(rf))
-            got = np.array([list(est.estimate(frame(fr))) for fr in frames], dtype=np.float64)
-            worst = max(worst, float(np.max(np.abs(got - want))))
-            modules.append(backend.GENERATION)
-        return {"max_abs_diff": worst, "module": "/".join(modules)}
-    finally:
-        shutil.rmtree(flash, ignore_errors=True)
+    Returns dict(max_abs_diff, module) (``features.firmware_force_check``)."""
+    from tools import features
+    return features.firmware_force_check(tflite_bytes, frames, expected_inputs, size, profiles,
+                                         reference=spec(len(ref_frames)),
+                                         reference_frames=ref_frames)
