@@ -22,28 +22,25 @@ is at the profile's ``flash_mount``, ``/`` on 4.4 and ``/flash`` under a virtual
 ``print()`` writes to the host's stdout and, as on the board where stdout is the USB CDC
 (``\\n`` sent as ``\\r\\n``), to the serial stream.
 
-Cost accounting (:class:`CostTracer`): a ``sys.settrace`` line tracer, restricted to code whose
-file lies in the flash folder (or is the script being run), charges each executed line what its
-bytecode costs (``CostModel.line_costs``); it is also the point "between statements" where the
-device delivers scheduled callbacks.
+What board code gets of MicroPython's builtins, stdlib and ``sys`` is
+:mod:`host_emulator.mp_subset`; cost accounting (:func:`host_emulator.tracer.accounting`, a
+``sys.settrace`` line tracer restricted to code :meth:`Board.owns`) charges each executed line
+of it what its bytecode costs and is the point "between statements" where the device
+delivers scheduled callbacks.
 """
 
-import array
 import builtins
-import contextlib
-import hashlib
 import importlib
 import io
-import json
 import os
-import struct
-import sys
 import traceback
 import types
 import weakref
 
 from host_emulator import runtime
+from host_emulator.mp_subset import BUILTIN_OVERRIDES, MP_BUILTINS, make_sys, mp_module
 from host_emulator.openmv import _surface, uos
+from host_emulator.tracer import accounting
 
 _EMULATED = {
     "sensor": "sensor", "image": "image", "audio": "audio", "tf": "tf", "ml": "ml",
@@ -62,227 +59,9 @@ _STDLIB = {
 }
 _FILESYSTEM = ("os", "uos")
 
-# What MicroPython itself offers, from ``dir()`` on the MicroPython unix port (v1.29, the
-# project's .venv/bin/micropython; the stm32 builds may have fewer). Board code sees only
-# these names, so a CPython-only builtin (``format``, ``vars``, ``FileNotFoundError``...) or
-# module member (``collections.defaultdict``, ``struct.Struct``, ``math.prod``...) raises
-# NameError / AttributeError here as it does on the board.
-_MP_BUILTINS = frozenset("""
-    ArithmeticError AssertionError AttributeError BaseException EOFError Ellipsis Exception
-    GeneratorExit ImportError IndentationError IndexError KeyError KeyboardInterrupt LookupError
-    MemoryError NameError NotImplemented NotImplementedError OSError OverflowError RuntimeError
-    StopAsyncIteration StopIteration SyntaxError SystemExit TypeError UnicodeError ValueError
-    ZeroDivisionError abs all any bin bool bytearray bytes callable chr classmethod compile
-    complex delattr dict dir divmod enumerate eval exec filter float frozenset getattr globals
-    hasattr hash hex id int isinstance issubclass iter len list locals map max memoryview min
-    next object oct open ord pow print property range repr reversed round set setattr slice
-    sorted staticmethod str sum super tuple type zip""".split())
-_MP_MEMBERS = {
-    "struct": "calcsize pack pack_into unpack unpack_from",
-    "json": "dump dumps load loads",
-    "array": "array",
-    "math": "acos acosh asin asinh atan atan2 atanh ceil copysign cos cosh degrees e erf erfc "
-            "exp expm1 fabs factorial floor fmod frexp gamma inf isclose isfinite isinf isnan "
-            "ldexp lgamma log log10 log2 modf nan pi pow radians sin sinh sqrt tan tanh tau trunc",
-    "cmath": "cos e exp log log10 phase pi polar rect sin sqrt",
-    "binascii": "a2b_base64 b2a_base64 crc32 hexlify unhexlify",
-    "hashlib": "md5 sha1 sha256",
-    "collections": "OrderedDict deque namedtuple",
-    "io": "BytesIO IOBase StringIO open",
-    "re": "compile match search sub",
-    "errno": "EACCES EADDRINUSE EAGAIN EALREADY EBADF ECONNABORTED ECONNREFUSED ECONNRESET "
-             "EEXIST EHOSTUNREACH EINPROGRESS EINVAL EIO EISDIR ENOBUFS ENODEV ENOENT ENOMEM "
-             "ENOTCONN EOPNOTSUPP EPERM ETIMEDOUT errorcode",
-    "select": "POLLERR POLLHUP POLLIN POLLOUT poll",
-    "heapq": "heapify heappop heappush",
-    "random": "choice getrandbits randint random randrange seed uniform",
-}
-# struct/array type codes MicroPython rejects with ValueError "bad typecode" (CPython takes them)
-_STRUCT_CPYTHON_ONLY = "?cpnN"
-_ARRAY_TYPECODES = "bBhHiIlLqQfd"
-# array.array members MicroPython has besides the operators: append, extend
-_ARRAY_HIDDEN = (frozenset(n for n in dir(array.array) if not n.startswith("__"))
-                 - {"append", "extend"})
-
-
-def _check_struct_format(fmt):
-    text = fmt.decode() if isinstance(fmt, (bytes, bytearray)) else fmt
-    if isinstance(text, str) and any(c in _STRUCT_CPYTHON_ONLY for c in text):
-        raise ValueError("bad typecode")
-
-
-def _mp_struct_call(fn):
-    def call(fmt, *args):
-        _check_struct_format(fmt)
-        return fn(fmt, *args)
-    call.__name__ = fn.__name__
-    return call
-
-
-class _MPArray(array.array):
-    """array.array as MicroPython has it: numeric typecodes, methods append/extend only."""
-
-    __slots__ = ()
-
-    def __new__(cls, typecode, *args):
-        if typecode not in _ARRAY_TYPECODES:
-            raise ValueError("bad typecode")
-        return super().__new__(cls, typecode, *args)
-
-    def __getattribute__(self, name):
-        if name in _ARRAY_HIDDEN:
-            raise AttributeError("'array' object has no attribute '%s'" % name)
-        return object.__getattribute__(self, name)
-
-
-def _json_reject_constant(name):
-    raise ValueError("syntax error in JSON")
-
-
-def _json_loads(text):
-    """MicroPython json.loads: no NaN/Infinity, no keyword arguments."""
-    return json.loads(text, parse_constant=_json_reject_constant)
-
-
-def _json_load(stream):
-    return _json_loads(stream.read())
-
-
-def _json_dumps(obj, *, separators=None):
-    """MicroPython json.dumps: only ``separators``, keyword-only (MP_ARG_KW_ONLY,
-    extmod/modujson.c@v1.19, modjson.c@v1.24.0); no indent, sort_keys..."""
-    return json.dumps(obj, separators=separators)
-
-
-def _json_dump(obj, stream, *, separators=None):
-    stream.write(_json_dumps(obj, separators=separators))
-
-
-def _positional_only(fn, most):
-    """A builtin as MicroPython has it: no keyword arguments (``round(x, ndigits=1)``,
-    ``pow(b, e, mod=m)``, ``sum(xs, start=0)`` raise TypeError), at most ``most`` arguments
-    (``iter(f, sentinel)`` is CPython-only)."""
-    def call(*args, **kwargs):
-        if kwargs:
-            raise TypeError("function doesn't take keyword arguments")
-        if len(args) > most:
-            raise TypeError("function takes %d positional arguments but %d were given"
-                            % (most, len(args)))
-        return fn(*args)
-    call.__name__ = fn.__name__
-    return call
-
-
-class _SliceType(type):
-    def __instancecheck__(cls, obj):
-        return isinstance(obj, slice)
-
-
-class _MPSlice(metaclass=_SliceType):
-    """MicroPython's ``slice``: the type exists, but calling it raises TypeError on every
-    supported release (``py/objslice.c`` has no make_new; checked on the unix port)."""
-
-    def __new__(cls, *args):
-        raise TypeError("can't create 'slice' instances")
-
-
-_MP_BUILTIN_OVERRIDES = {"round": _positional_only(round, 2), "pow": _positional_only(pow, 3),
-                         "sum": _positional_only(sum, 2), "iter": _positional_only(iter, 1),
-                         "slice": _MPSlice}
-
-
-class _MPHash:
-    """A MicroPython hashlib object: ``update`` and ``digest`` only (no ``hexdigest``)."""
-
-    __slots__ = ("_h",)
-
-    def __init__(self, algorithm, data=None):
-        self._h = hashlib.new(algorithm)
-        if data is not None:
-            self._h.update(data)
-
-    def update(self, data):
-        self._h.update(data)
-
-    def digest(self):
-        return self._h.digest()
-
-
-def _mp_hash(algorithm):
-    def make(data=None):
-        return _MPHash(algorithm, data)
-    make.__name__ = algorithm
-    return make
-
-
-_MP_OVERRIDES = {
-    "hashlib": {name: _mp_hash(name) for name in ("md5", "sha1", "sha256")},
-    "json": {"loads": _json_loads, "load": _json_load, "dumps": _json_dumps, "dump": _json_dump},
-    "struct": {name: _mp_struct_call(getattr(struct, name))
-               for name in ("calcsize", "pack", "pack_into", "unpack", "unpack_from")},
-    "array": {"array": _MPArray},
-}
-
-
-def _mp_module(name):
-    """CPython module ``name`` cut down to MicroPython's members (``_MP_MEMBERS``)."""
-    real = importlib.import_module(name)
-    mod = types.ModuleType(name)
-    overrides = _MP_OVERRIDES.get(name, {})
-    for member in _MP_MEMBERS[name].split():
-        value = overrides.get(member)
-        if value is None:
-            value = getattr(real, member, None)
-        if value is not None:
-            setattr(mod, member, value)
-    return mod
-
 
 def _no_module(name):
     return ImportError("no module named '%s'" % name)
-
-
-class _BoardStdout:
-    """The board's sys.stdout: host stdout plus the serial stream."""
-
-    def __init__(self, board):
-        self._board = board
-
-    def write(self, text):
-        sys.stdout.write(text)
-        self._board.serial_text(text)
-        return len(text)
-
-    def flush(self):
-        sys.stdout.flush()
-
-
-def _make_sys(board, profile):
-    mod = types.ModuleType("sys")
-    mp = profile.micropython
-    mod.implementation = types.SimpleNamespace(
-        name="micropython", version=mp + ("",), _machine="NICLAV with STM32H747", _mpy=0x0506)
-    mod.version = "3.4.0; MicroPython v%d.%d.%d" % mp
-    mod.version_info = (3, 4, 0)
-    mod.platform = "pyboard"
-    mod.byteorder = "little"
-    mod.maxsize = 2 ** 31 - 1
-    mod.path = list(profile.sys_path)
-    mod.argv = []
-    mod.modules = board.modules
-    mod.stdout = _BoardStdout(board)
-    mod.stderr = mod.stdout
-    mod.stdin = sys.stdin
-
-    def exit(retval=0):
-        raise SystemExit(retval)
-
-    def print_exception(exc, file=None):
-        (file or mod.stdout).write(board.format_exception(exc))
-
-    mod.exit = exit
-    mod.print_exception = print_exception
-    return mod
 
 
 class Board:
@@ -295,10 +74,10 @@ class Board:
         self.root = self.fs.root
         self.modules = {}
         self._scripts = set()   # scripts run from outside the flash folder count as board code
-        self.sys = _make_sys(self, dev.profile)
+        self.sys = make_sys(self, dev.profile)
         self.builtins = {name: value for name, value in vars(builtins).items()
-                         if name in _MP_BUILTINS or name.startswith("__")}
-        self.builtins.update(_MP_BUILTIN_OVERRIDES)
+                         if name in MP_BUILTINS or name.startswith("__")}
+        self.builtins.update(BUILTIN_OVERRIDES)
         self.builtins.update(__import__=self._import, open=self.fs.open, print=self._print,
                              const=lambda value: value)
 
@@ -382,7 +161,7 @@ class Board:
             mod = self.sys
         elif name in _STDLIB:
             target = _STDLIB[name]          # ustruct is struct, as on the board
-            mod = self.modules.get(target) or _mp_module(target)
+            mod = self.modules.get(target) or mp_module(target)
             self.modules[target] = mod
         else:
             _surface.module_check(name, self._dev().profile)
@@ -477,7 +256,7 @@ class Board:
         if isinstance(exc, SyntaxError) and exc.filename and self.owns(exc.filename):
             lines.append('  File "%s", line %s\n' % (self.board_path(exc.filename), exc.lineno))
             exc = SyntaxError(exc.msg)
-        kind = next(k for k in type(exc).__mro__ if k.__name__ in _MP_BUILTINS).__name__
+        kind = next(k for k in type(exc).__mro__ if k.__name__ in MP_BUILTINS).__name__
         text = str(exc)
         lines.append("%s: %s\n" % (kind, text) if text else "%s: \n" % kind)
         return "".join(lines)
@@ -494,98 +273,6 @@ class Board:
 
     def owns_file(self, filename):
         return filename.startswith(self.root + os.sep)
-
-
-class CostTracer:
-    """Line tracer charging the device time of each line event of board code (``Board.owns``).
-
-    A line event costs what its run of bytecode costs (``CostModel.line_costs``, by operation
-    class: ``host_emulator.bytecode_cost``), computed once per (code, offset) from its first
-    execution; entering a board function costs ``CostModel.call_py_us``. Each board code object
-    gets its own local trace function holding its cost cache (the hot path: a dict lookup)."""
-
-    def __init__(self, device, board):
-        self.device = device
-        self._owns = board.owns
-        self._locals = {}           # code -> local trace function, or False (not board code)
-        self._call_us = device.cost.call_py_us
-        self.trace = self._make_global()    # what sys.settrace gets: a plain function
-
-    def _make_global(self):
-        # the global trace function runs on every Python call of the host too (shims, numpy),
-        # so it is a closure (a bound __call__ costs the host a slot lookup per call)
-        get, slow, dev, call_us = self._locals.get, self._local, self.device, self._call_us
-
-        def trace(frame, event, arg):
-            code = frame.f_code
-            local = get(code)
-            if local is None:
-                local = slow(code)
-            if local:
-                dev._t += call_us
-                return local
-            return None
-        return trace
-
-    def _local(self, code):
-        fn = self._locals.get(code)
-        if fn is None:
-            fn = self._locals[code] = (self._make_local(code) if self._owns(code.co_filename)
-                                       else False)
-        return fn
-
-    def _make_local(self, code):
-        dev = self.device
-        cost = dev.cost.line_costs(code)
-        costs = {}
-
-        def local(frame, event, arg):
-            # the hot path: Device.charge(line cost) inlined
-            if event == "line":
-                offset = frame.f_lasti
-                us = costs.get(offset)
-                if us is None:
-                    us = costs[offset] = cost(offset, frame)
-                dev._t += us
-                if dev._t >= dev._next:
-                    dev._event()
-            return local
-        return local
-
-    def __call__(self, frame, event, arg):
-        local = self._locals.get(frame.f_code)
-        if local is None:
-            local = self._local(frame.f_code)
-        if local:
-            dev = self.device
-            dev._t += self._call_us
-            return local
-        return None
-
-    def rearm(self):
-        """Reinstall after CPython dropped the tracer (an exception left it): globally and
-        on the board frames already running."""
-        sys.settrace(self.trace)
-        frame = sys._getframe(1)
-        while frame is not None:
-            local = self._local(frame.f_code)
-            if local:
-                frame.f_trace = local
-            frame = frame.f_back
-
-
-@contextlib.contextmanager
-def accounting(device, board):
-    """Charge device time for lines of ``board``'s code executed inside this block."""
-    tracer = CostTracer(device, board)
-    previous = sys.gettrace()
-    device.tracer = tracer
-    sys.settrace(tracer.trace)
-    try:
-        yield tracer
-    finally:
-        sys.settrace(previous)
-        device.tracer = None
 
 
 _shared_boards = {}                         # flash root -> Board on the current device

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from host_emulator import boardlib, runner
+from host_emulator import mp_subset, runner
 from host_emulator.openmv import image, tf, utime
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,14 +48,14 @@ def outcome(tmp_path, expr):
 @pytest.mark.skipif(not MICROPYTHON.is_file(), reason=".venv/bin/micropython absent")
 def test_board_name_lists_are_micropythons_own():
     """Every name board code may use exists in real MicroPython (the lists are not kinder)."""
-    modules = sorted(boardlib._MP_MEMBERS)
+    modules = sorted(mp_subset.MP_MEMBERS)
     code = "import builtins\nprint(' '.join(dir(builtins)))\n" + "".join(
         "import %s\nprint(' '.join(dir(%s)))\n" % (m, m) for m in modules)
     lines = subprocess.run([str(MICROPYTHON), "-c", code], capture_output=True, text=True,
                            timeout=30, check=True).stdout.splitlines()
-    assert boardlib._MP_BUILTINS <= set(lines[0].split())
+    assert mp_subset.MP_BUILTINS <= set(lines[0].split())
     for name, line in zip(modules, lines[1:]):
-        assert set(boardlib._MP_MEMBERS[name].split()) <= set(line.split()), name
+        assert set(mp_subset.MP_MEMBERS[name].split()) <= set(line.split()), name
 
 
 # Outcomes on the board: ``expected`` is the unix port's (see
