@@ -72,6 +72,29 @@ def _hwc(shape, what):
     raise OSError("Output dimensions should be [c], [n==1][c], [h][w][c], or [n==1][h][w][c]!")
 
 
+def _getters(attr, *names):
+    """Methods of no argument returning ``self.<attr>[i]``, one for the i-th name (libtf's
+    accessors of a shape or a result: ``input_height()`` is ``_in_hwc[0]``)."""
+    def getter(index, name):
+        def method(self):
+            return getattr(self, attr)[index]
+        method.__name__ = name
+        return method
+    return tuple(getter(i, name) for i, name in enumerate(names))
+
+
+def _tensor_facts(side, *facts):
+    """Methods of no argument returning a fact of the model's first input or output tensor
+    (``side``: "inputs" or "outputs"; "datatype" is libtf's name of its dtype)."""
+    def getter(fact):
+        def method(self):
+            info = getattr(self._tflm, side)[0]
+            return _DTYPES[info.dtype] if fact == "datatype" else getattr(info, fact)
+        method.__name__ = "%s_%s" % (side[:-1], fact)
+        return method
+    return tuple(getter(fact) for fact in facts)
+
+
 class tf_classification:
     """One classify() result: rect(), x(), y(), w(), h(), output(); [0]..[4] index it."""
 
@@ -81,20 +104,7 @@ class tf_classification:
     def rect(self):
         return self._t[:4]
 
-    def x(self):
-        return self._t[0]
-
-    def y(self):
-        return self._t[1]
-
-    def w(self):
-        return self._t[2]
-
-    def h(self):
-        return self._t[3]
-
-    def output(self):
-        return self._t[4]
+    x, y, w, h, output = _getters("_t", "x", "y", "w", "h", "output")
 
     def __getitem__(self, index):
         if isinstance(index, slice) and index.step not in (None, 1):
@@ -153,41 +163,14 @@ class tf_model:
     def ram(self):
         return self._ram
 
-    def input_height(self):
-        return self._in_hwc[0]
-
-    def input_width(self):
-        return self._in_hwc[1]
-
-    def input_channels(self):
-        return self._in_hwc[2]
-
-    def input_datatype(self):
-        return _DTYPES[self._tflm.inputs[0].dtype]
-
-    def input_scale(self):
-        return self._tflm.inputs[0].scale
-
-    def input_zero_point(self):
-        return self._tflm.inputs[0].zero_point
-
-    def output_height(self):
-        return self._out_hwc[0]
-
-    def output_width(self):
-        return self._out_hwc[1]
-
-    def output_channels(self):
-        return self._out_hwc[2]
-
-    def output_datatype(self):
-        return _DTYPES[self._tflm.outputs[0].dtype]
-
-    def output_scale(self):
-        return self._tflm.outputs[0].scale
-
-    def output_zero_point(self):
-        return self._tflm.outputs[0].zero_point
+    input_height, input_width, input_channels = _getters(
+        "_in_hwc", "input_height", "input_width", "input_channels")
+    output_height, output_width, output_channels = _getters(
+        "_out_hwc", "output_height", "output_width", "output_channels")
+    input_datatype, input_scale, input_zero_point = _tensor_facts(
+        "inputs", "datatype", "scale", "zero_point")
+    output_datatype, output_scale, output_zero_point = _tensor_facts(
+        "outputs", "datatype", "scale", "zero_point")
 
     def __repr__(self):
         return ('{"len":%d, "ram":%d, "input_height":%d, "input_width":%d, '
