@@ -14,13 +14,14 @@ import json
 import os
 import sys
 
-from tools.armsim import derive, run as armrun
+from tools.armsim import run as armrun
+from tools.armsim.cpi import cpi_table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 HERE = os.path.dirname(os.path.abspath(__file__))
 CPU_HZ = 400e6      # OMV CPU_FREQ_HZ=400000000 (boards/ARDUINO_NICLA_VISION/board_config.mk@v5.0.0)
 
-# Cycles per instruction: tools/armsim/derive.py (published pystone figures of STM32 boards,
+# Cycles per instruction: tools/armsim/cpi.py (published pystone figures of STM32 boards,
 # with the instruction count of the MicroPython version they ran); the microseconds written
 # here use the interpreter's factor for every case (derive.py times ulab's loops separately).
 # host-side per-case notes: what the firmware line / call is (cases named in guest_bench.py)
@@ -72,7 +73,7 @@ def measure(firmware, mp_dir, profile):
         return t * ipt / n
 
     pystone = (r["pystone_220"][0] - r["pystone_20"][0]) * ipt / 200.0
-    table = derive.cpi_table()
+    table = cpi_table()
     cpi = {k: {"cpi": table[k]["interp"], "source": table["sources"]["interp_" + k]["source"]}
            for k in ("central", "pessimistic")}
 

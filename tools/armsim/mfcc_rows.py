@@ -12,7 +12,8 @@ import argparse
 import json
 import os
 
-from tools.armsim import derive, run as armrun
+from tools.armsim import run as armrun
+from tools.armsim.cpi import cpi_table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -43,7 +44,7 @@ def main(argv=None):
     ap.add_argument("--profiles", default="4.4,4.6,5.0")
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args(argv)
-    cpi = derive.cpi_table()
+    cpi = cpi_table()
     for profile in a.profiles.split(","):
         rows, frames = measure(profile)
         print("%s: window %d instructions (reset %d); add_frame x%d, coefficients: %s"

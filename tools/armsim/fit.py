@@ -1,0 +1,162 @@
+"""The fits of ``tools/armsim/derive.py`` (steps 1 and 2): instructions per operation class
+of an interpreted line, and ``fixed + per * units`` per kind of ulab (or other C) call; the
+cases each is fitted on, and the checks."""
+import numpy as np
+from scipy.optimize import nnls
+
+from host_emulator import bytecode_cost
+from tools.armsim import cases as case_mod
+
+FEATURES = tuple(c for c in bytecode_cost.CLASSES) + ("pycall",)
+# the line cases the class weights are fitted on (pure interpreter: no ulab, no allocation
+# outliers); the others are checks
+LINE_FIT = ("loop_for", "loop_while", "line_int_arith", "line_float_arith",
+            "line_float_math_call", "line_attr_rw", "line_attr_float_update", "line_method_call",
+            "line_method_call_threshold", "line_func_call_c", "line_subscript_list",
+            "line_alloc_list3", "line_alloc_tuple2", "line_if_compare",
+            "line_global_load") + tuple(n for n, *_ in case_mod.LINE_CASES
+                                         if n not in ("stmt_tuple3", "stmt_alloc_bytearray16",
+                                                      "stmt_alloc_bytearray1024"))
+# stmt_tuple3 (a 3-tuple of closure ints) counts ~20,000 instructions on every build where a
+# 2-tuple counts 255 and a 3-list 451: an allocation that scanned a fragmented heap, left out.
+# bytearray(n) is CPython's own on the host (no shim charges its allocation): checks only.
+NET = "one line / call, for-loop iteration subtracted"
+
+# ulab (and other C) call kinds: (case, units) measured; units=0 means a fixed cost only
+KINDS = {
+    "binary": [("ulab_mul_32", 32), ("ulab_mul_512", 512), ("ulab_add_32", 32),
+               ("ulab_add_512", 512), ("ulab_mul_257", 257), ("ulab_mul_i16_f_512", 512),
+               ("ulab_gt_512", 512), ("ulab_mul_scalar_512", 512), ("ulab_mul_5140", 5140)],
+    "inplace": [("ulab_imul_512", 512), ("ulab_iadd_257", 257), ("ulab_iadd_20", 20),
+                ("ulab_imul_scalar_512", 512), ("ulab_imul_scalar_1350", 1350),
+                ("ulab_iadd_i16_512", 512)],
+    "math": [("ulab_log10_20", 20), ("ulab_log10_512", 512), ("ulab_sqrt_16", 16),
+             ("ulab_sqrt_512", 512)],
+    "unary": [("ulab_abs_32", 32), ("ulab_abs_512", 512)],
+    "maximum": [("ulab_maximum_20", 20), ("ulab_maximum_512", 512)],
+    "reduce": [("ulab_sum_16", 16), ("ulab_sum_256", 256), ("ulab_sum_512", 512),
+               ("ulab_mean_32", 32), ("ulab_max_16", 16), ("ulab_max_512", 512),
+               ("ulab_min_16", 16), ("ulab_sum_axis1_16x32", 512)],
+    "median": [("ulab_median_16", 16), ("ulab_median_64", 64)],
+    "fft": [("ulab_fft_512", 512 * 9), ("ulab_fft_1024", 1024 * 10)],
+    "dot": [("ulab_dot_13x20_20x1", 260), ("ulab_dot_13x20_20", 260), ("ulab_dot_6x60_60", 360),
+            ("ulab_dot_20x257_257", 5140)],
+    "view": [("ulab_slice_view_16", 0), ("ulab_reshape_view", 0), ("ulab_slice_step_512", 0)],
+    "frombuffer": [("ulab_frombuffer_int16_1024B", 0), ("ulab_frombuffer_uint8_1350B", 0)],
+    "copy": [("ulab_copy_32", 32), ("ulab_array_from_i16_32", 32),
+             ("ulab_array_from_i16_512", 512), ("ulab_copy_512", 512),
+             ("ulab_array_from_nd_5140", 5140), ("ulab_copy_5140", 5140)],
+    "assign": [("ulab_assign_f_32", 32), ("ulab_assign_f_512", 512),
+               ("ulab_assign_i16_512", 512), ("ulab_assign_u8_to_float_1350", 1350)],
+    "from_list": [("ulab_list_to_ndarray_13", 13), ("ulab_list_to_ndarray_100", 100),
+                  ("ulab_list_to_ndarray_512", 512), ("ulab_list_to_ndarray_2570", 2570),
+                  ("ulab_list2d_to_ndarray_20x257", 5140)],
+    "create": [("ulab_zeros_16", 16), ("ulab_zeros_512", 512), ("ulab_zeros_2d_16x32", 512)],
+    "tolist": [("ulab_tolist_20", 20), ("ulab_tolist_256", 256)],
+    "concatenate": [("ulab_concatenate_3", 20), ("ulab_concatenate_2x256", 512)],
+    "item_get": [("line_ndarray_item_read", 0), ("ulab_item_read_i16", 0)],
+    "item_set": [("line_ndarray_item_write", 0)],
+}
+UNITS = {"fft": "point-stage (n log2 n)", "dot": "multiply-accumulate"}
+# kinds whose per-unit work is the interpreter's runtime (objects made or read per element)
+# rather than a numeric loop: timed with the interpreter's CPI
+INTERP_PER_UNIT = ("from_list", "tolist")
+# a kind measured at one size only takes its fixed part from this kind
+FIXED_FROM = {}
+CHECKS = {      # case -> [(kind, units), ...] the emulator charges for it besides its line
+    "line_alloc_bytearray64": [], "stmt_alloc_bytearray16": [], "stmt_alloc_bytearray1024": [],
+    "stmt_tuple3": [], "line_method_call_threshold": [],
+    "line_int16_item_abs": [("item_get", 1)],
+    "ulab_array_from_int16_slice_32": [("view", 1), ("copy", 32)],
+    "ulab_band_power_4": [("binary", 4)] * 3,
+    "ulab_band_power_16": [("binary", 16)] * 3,
+    "ulab_band_power_32": [("binary", 32)] * 3,
+    "ulab_spectrogram_512": [("fft", 512 * 9), ("spectrogram", 512)],
+}
+
+
+
+def fit_lines(ops, feats):
+    names = [n for n in LINE_FIT if n in ops and n in feats]
+    A, y = [], []
+    loop = feats["loop_for"]
+    for n in names:
+        f = dict(feats[n])
+        if ops[n].get("kind") == NET:
+            for k, v in loop.items():
+                f[k] = f.get(k, 0) - v
+        A.append([f.get(k, 0) for k in FEATURES])
+        y.append(ops[n]["instructions"])
+    A, y = np.array(A, float), np.array(y, float)
+    used = A.any(axis=0)
+    w = np.zeros(len(FEATURES))
+    # relative errors: a 70-instruction line counts as much as a 2,000-instruction one
+    w[used], _ = nnls(A[:, used] / y[:, None], np.ones(len(y)))
+    pred = A @ w
+    fit = {n: {"measured": int(y[i]), "model": int(round(pred[i]))} for i, n in enumerate(names)}
+    return dict(zip(FEATURES, (round(float(v), 1) for v in w))), fit
+
+
+def _line_model(name, weights, ops, feats):
+    f = dict(feats[name])
+    if ops[name].get("kind") == NET:
+        for k, v in feats["loop_for"].items():
+            f[k] = f.get(k, 0) - v
+    return sum(weights.get(k, 0.0) * v for k, v in f.items())
+
+
+def fit_kinds(ops, weights, feats):
+    """Kinds from one set of measurements (``ops``: name -> {"instructions"...})."""
+    kinds = {}
+    for kind, pts in KINDS.items():
+        xs, ys, used = [], [], []
+        for name, units in pts:
+            if name not in ops or name not in feats:
+                continue
+            xs.append(units)
+            ys.append(ops[name]["instructions"] - _line_model(name, weights, ops, feats))
+            used.append(name)
+        if not xs:
+            continue
+        xs, ys = np.array(xs, float), np.array(ys, float)
+        if not xs.any():
+            fixed, per = max(0.0, ys.mean()), 0.0
+        elif kind in FIXED_FROM and FIXED_FROM[kind] in kinds:
+            fixed = kinds[FIXED_FROM[kind]]["fixed"]
+            per = max(0.0, float(np.mean((ys - fixed) / xs)))
+        elif len(set(xs)) == 1:
+            fixed, per = 0.0, max(0.0, float(np.mean(ys / xs)))
+        else:
+            # relative least squares: small and large calls count alike
+            wts = 1.0 / np.maximum(np.abs(ys), 100.0)
+            (fixed, per), _ = nnls(np.stack([wts, xs * wts], axis=1), ys * wts)
+        kinds[kind] = {"fixed": round(float(fixed)), "per": round(float(per), 2),
+                       "unit": UNITS.get(kind, "element" if xs.any() else "call"),
+                       "per_cpi": "interp" if kind in INTERP_PER_UNIT else "kernel",
+                       "cases": {n: {"units": int(x), "measured_net_of_line": int(round(v))}
+                                 for n, x, v in zip(used, xs, ys)}}
+    # utils.spectrogram: an FFT plus its magnitude pass
+    if "ulab_spectrogram_512" in ops and "fft" in kinds:
+        f = kinds["fft"]
+        rest = (ops["ulab_spectrogram_512"]["instructions"]
+                - _line_model("ulab_spectrogram_512", weights, ops, feats)
+                - f["fixed"] - f["per"] * 512 * 9)
+        kinds["spectrogram"] = {"fixed": 0, "per": round(max(0.0, rest) / 512, 2),
+                                "unit": "element", "per_cpi": "kernel",
+                                "cases": {"ulab_spectrogram_512": "minus the fft kind at 512"}}
+    return kinds
+
+
+def checks(ops, weights, feats, kinds):
+    out = {}
+    for name, parts in CHECKS.items():
+        if name not in ops or name not in feats:
+            continue
+        model = _line_model(name, weights, ops, feats)
+        for kind, units in parts:
+            k = kinds.get(kind)
+            if k is not None:
+                model += k["fixed"] * (1 if kind != "spectrogram" else 0) + k["per"] * units
+        out[name] = {"measured": ops[name]["instructions"], "model": int(round(model))}
+    return out
+
