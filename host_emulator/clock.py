@@ -251,10 +251,16 @@ class Clock:
 
     def _call(self, fn, arg):
         if self.tracer is not None:
-            # re-enable tracing for board code run from inside the line tracer
-            sys.call_tracing(fn, (arg,))
+            # re-enable tracing for board code run from inside the line tracer (a callback
+            # delivered at a line event): sys.call_tracing alone does not (CPython 3.11 traces
+            # nothing it runs from inside a trace function until the trace is set again)
+            sys.call_tracing(self._call_traced, (fn, arg))
         else:
             fn(arg)
+
+    def _call_traced(self, fn, arg):
+        sys.settrace(self.tracer.trace)
+        fn(arg)
 
     def print_exception(self, exc):
         """A traceback as the firmware prints it (``mp_obj_print_exception``) on stdout."""

@@ -131,6 +131,29 @@ def test_scheduled_callback_runs_between_statements(tmp_path):
     assert lines(text) == ["1 42"]
 
 
+def test_a_callback_delivered_between_statements_is_charged_like_a_direct_call(tmp_path):
+    # CPython 3.11 does not trace what sys.call_tracing runs from inside a trace function
+    # unless the trace function is set again: a callback delivered at a line event of board
+    # code (the usual place) ran its lines uncharged
+    result, text = run_board(tmp_path, """
+        import micropython, time
+        def work(_):
+            n = 0
+            for i in range(200):
+                n += i
+        t0 = time.ticks_us()
+        work(0)
+        t1 = time.ticks_us()
+        micropython.schedule(work, 0)
+        x = 1
+        t2 = time.ticks_us()
+        print(time.ticks_diff(t1, t0), time.ticks_diff(t2, t1))
+    """)
+    direct, delivered = map(int, lines(text)[0].split())
+    assert direct > 50                          # 200 interpreted iterations
+    assert abs(delivered - direct) <= 5, (direct, delivered)
+
+
 def test_heap_lock_makes_modelled_allocations_fail(tmp_path):
     result, text = run_board(tmp_path, """
         import micropython, audio
