@@ -28,6 +28,7 @@ changes nothing else). The 1 KiB steps are of free bytes (16-byte blocks), so th
 the units of the profile's usable heap (``docs/budget.md``).
 """
 import argparse
+import ast
 import json
 import os
 import re
@@ -35,7 +36,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from tools import budget, deploy
+from tools import budget, budget_heap, budget_table, deploy
 from tools.armsim import run as armsim_run
 
 REPO = Path(__file__).resolve().parents[2]
@@ -89,14 +90,7 @@ gc.collect()
 print("PAW-FREE %%d %%d" %% (gc.mem_free(), gc.mem_alloc()))
 import _paw
 _paw.configure("/.stubs/ctl/control.json")
-try:
-    with open("/main.py") as f:
-        _src = f.read()
-    _code = compile(_src, "main.py", "exec")
-    del _src
-    exec(_code, {"__name__": "__main__"})
-except SystemExit:
-    _paw.finish(None)
+%(run_main)s
 except Exception as e:
     print("PAW-TRACEBACK")
     sys.print_exception(e, sys.stdout)
@@ -115,6 +109,16 @@ for _i in range(0, _USB.n, 64):
 print("PAW-USB-END")
 '''
 
+
+
+def run_main_lines(boot=REPO / "tools" / "mpstubs" / "boot.py"):
+    """The lines of ``tools/mpstubs/boot.py`` that run ``/main.py``, up to its ``SystemExit``
+    handler: the instrument runs board code exactly as the unix-port budget does (the guest
+    then reports other exceptions its own way)."""
+    text = Path(boot).read_text()
+    run = next(node for node in ast.parse(text).body if isinstance(node, ast.Try)
+               and "exec(_code" in ast.get_source_segment(text, node))
+    return "\n".join(text.splitlines()[run.lineno - 1:run.handlers[0].end_lineno])
 
 def firmware(profile, builds=BUILDS):
     return Path(builds) / profile / "firmware.elf"
@@ -166,8 +170,8 @@ def image(flash, profile, control, stubs, main=None):
     return w.finalise()
 
 
-class GuestRun(budget.Run):
-    """A ``budget.Run`` of the guest, with the guest's own heap figures."""
+class GuestRun(budget_heap.Run):
+    """A ``budget_heap.Run`` of the guest, with the guest's own heap figures."""
 
     def __init__(self, free, rc, report, traceback, messages, out):
         super().__init__(free, rc, report, traceback, messages)
@@ -195,7 +199,7 @@ def run_guest(elf, flash, profile, frames, facts, stubs, free=0, impact_blocks=2
         f.write(rom)
         f.flush()
         src = GUEST % {"usb": USB_ADDR, "usb_len": USB_LEN, "rom": ROM_ADDR,
-                       "rom_len": len(rom), "free": free}
+                       "rom_len": len(rom), "free": free, "run_main": run_main_lines()}
         try:
             out = armsim_run.run(str(elf), src, images=[(f.name, ROM_ADDR)], timeout=timeout)
             rc = 0
@@ -227,7 +231,7 @@ def min_free(elf, flash, profile, frames, facts, stubs, high, pool=None, **kw):
     top = run_guest(elf, flash, profile, frames, facts, stubs, free=high, **kw)
     if not passes(top):
         return None, top
-    need = budget.bisect(lambda n: passes(run_guest(elf, flash, profile, frames, facts, stubs,
+    need = budget_heap.bisect(lambda n: passes(run_guest(elf, flash, profile, frames, facts, stubs,
                                                     free=n, **kw)), 0, high // KIB)
     return need, top
 
@@ -235,7 +239,7 @@ def min_free(elf, flash, profile, frames, facts, stubs, high, pool=None, **kw):
 def measure_profile(profile, flash, facts, stubs, frames=430, builds=BUILDS, log=None):
     """The heap figures of one profile on the instrument (a dict; ``docs/budget.md``)."""
     elf = firmware(profile, builds)
-    total = budget.limits(profile)["heap"]
+    total = budget_table.limits(profile)["heap"]
     say = log or (lambda *a: None)
     every = max(1, frames // 50)
     say("profile %s: live heap run (gc.collect() + gc.mem_alloc() every %d frames) ..."
@@ -244,7 +248,7 @@ def measure_profile(profile, flash, facts, stubs, frames=430, builds=BUILDS, log
     if not first.clean:
         raise RuntimeError("armsim heap %s: the run fails in the build's whole heap: %s"
                            % (profile, first.failure()))
-    probe = budget.probe_flash(Path(flash).parent / ("probe-" + profile),
+    probe = budget_heap.probe_flash(Path(flash).parent / ("probe-" + profile),
                                first.report.get("stubs", []))
     probe_main = (probe / "main.py").read_text()
     probe_run = run_guest(elf, flash, profile, 2, facts, stubs, main=probe_main, leak_every=1)
@@ -269,7 +273,7 @@ def measure_profile(profile, flash, facts, stubs, frames=430, builds=BUILDS, log
                                % (profile, hi, top.failure()))
         lo, step = hi, 2 * step
     say("profile %s: bisecting %d..%d KiB ..." % (profile, lo, hi))
-    need = budget.bisect(
+    need = budget_heap.bisect(
         lambda n: (lambda r: r.clean and r.report.get("pool") == pool)(
             run_guest(elf, flash, profile, frames, facts, stubs, free=n)), lo, hi)
     shadow = top.report.get("fb_shadow", 0)
@@ -290,7 +294,7 @@ def stage(tmp, board=None, models=None):
     deploy.stage(flash, board=board, models=models)
     facts = budget.model_facts(flash)
     note = budget.acceptable_terrain(flash)
-    stubs = budget.compile_stubs(Path(tmp) / "stubs")
+    stubs = budget_heap.compile_stubs(Path(tmp) / "stubs")
     return flash, facts, stubs, note
 
 
@@ -299,9 +303,9 @@ def render(results):
              " stand-ins excluded |", "|---|---|---|---|---|---|"]
     for r in results:
         lines.append("| %s | %s | %s | %s | %s | %s |" % (
-            r["profile"], budget.kb(r["peak"]), budget.kb(r["usable"]),
-            budget.kb(r["usable"] - r["peak"]), budget.kb(r["live_max"]),
-            budget.kb(r["stand_ins"] + r["fb_shadow"])))
+            r["profile"], budget_table.kb(r["peak"]), budget_table.kb(r["usable"]),
+            budget_table.kb(r["usable"] - r["peak"]), budget_table.kb(r["live_max"]),
+            budget_table.kb(r["stand_ins"] + r["fb_shadow"])))
     return "\n".join(lines)
 
 
@@ -311,13 +315,13 @@ def main(argv=None):
     ap.add_argument("--board", default=str(REPO / "board"))
     ap.add_argument("--models", default=None)
     ap.add_argument("--frames", type=int, default=430)
-    ap.add_argument("--profile", choices=budget.PROFILES, action="append")
+    ap.add_argument("--profile", choices=budget_table.PROFILES, action="append")
     ap.add_argument("--builds", default=str(BUILDS), help="folder of <profile>/firmware.elf")
     ap.add_argument("--json", help="also write the figures to this file")
     ap.add_argument("--head", action="store_true",
                     help="measure the committed board/ and models/ (git HEAD), not the work tree")
     a = ap.parse_args(argv)
-    chosen = a.profile or list(budget.PROFILES)
+    chosen = a.profile or list(budget_table.PROFILES)
     for p in chosen:
         why = available(p, a.builds)
         if why:
@@ -338,7 +342,8 @@ def main(argv=None):
                                 log=lambda m: print(m, file=sys.stderr))
             results.append(r)
             print("profile %s: peak %s of %s usable (%d frames, %d impacts -> %d force, %d "
-                  "terrain msgs)" % (p, budget.kb(r["peak"]), budget.kb(r["usable"]), r["frames"],
+                  "terrain msgs)" % (p, budget_table.kb(r["peak"]),
+                                     budget_table.kb(r["usable"]), r["frames"],
                                      r["impacts"], r["force_msgs"], r["terrain_msgs"]))
     print(render(results))
     if a.json:
