@@ -3,8 +3,9 @@
     python -m tools.armsim.measure --micropython DIR [--profile 5.0]
         [--out tools/armsim/costs_5.0.json]
 
-Runs ``guest_bench.py`` (with board/lib's mfcc, detector, protocol and the checkout's
-tests/perf_bench/misc_pystone.py uploaded) and ``gc_guest.py`` on
+Runs ``guest_bench.py`` and ``guest_bench_board.py`` as one script (:func:`bench_script`, with
+board/lib's mfcc, detector, protocol and the checkout's tests/perf_bench/misc_pystone.py
+uploaded) and ``gc_guest.py`` on
 ``/work/build/armsim/PROFILE/firmware.elf``; converts SysTick ticks into instructions with the
 guest's own calibration loop, subtracts the loop overhead, and turns instructions into
 microseconds at 400 MHz with the central and pessimistic cycles-per-instruction factors below.
@@ -44,6 +45,16 @@ def _parse(text):
     return r, s, g
 
 
+def bench_script():
+    """The benchmark's one guest script: ``guest_bench.py``, then ``guest_bench_board.py`` from
+    its first line after its header paragraph (compiled and run as one, as written)."""
+    with open(os.path.join(HERE, "guest_bench.py")) as f:
+        head = f.read()
+    with open(os.path.join(HERE, "guest_bench_board.py")) as f:
+        tail = f.read().split("\n\n", 1)[1]
+    return head + tail
+
+
 def measure(firmware, mp_dir, profile):
     files = {}
     for n in ("mfcc.py", "detector.py", "protocol.py"):
@@ -55,8 +66,7 @@ def measure(firmware, mp_dir, profile):
         files["cases.py"] = f.read()
     with open(os.path.join(HERE, "guest_fresh.py")) as f:
         files["fresh.py"] = f.read()
-    with open(os.path.join(HERE, "guest_bench.py")) as f:
-        r, s, _ = _parse(armrun.run(firmware, f.read(), files))
+    r, s, _ = _parse(armrun.run(firmware, bench_script(), files))
     with open(os.path.join(HERE, "gc_guest.py")) as f:
         _, s2, g = _parse(armrun.run(firmware, f.read()))
     with open(os.path.join(HERE, "guest_clean.py")) as f:
