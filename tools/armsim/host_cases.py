@@ -10,38 +10,18 @@ from host_emulator import bytecode_cost
 from tools.armsim import cases as case_mod
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-# guest_bench.py's hand-written cases in cases.source() form, as (setup, stmt), where
-# cases.py does not have them (cases.ULAB_HANDWRITTEN) or has them in guest_clean's form
+# guest_bench.py's hand-written ulab cases that cases.py does not have in the guest's form
+# (its factories take sizes: set-up and statement as the guest runs them at each size); its
+# interpreted-line cases are read from its source (guest_line_cases)
 HANDWRITTEN = {
-    "loop_for": ("", "pass"),
-    "line_int_arith": ("a = 5; b = 7", "c = a * b + a"),
-    "line_float_arith": ("x = 1.5; y = 2.5; w = 0.25", "z = x * y + w"),
-    "line_float_math_call": ("x = 2.5", "z = math.sqrt(x)"),
-    "line_attr_rw": ("o = Obj()", "o.count += 1"),
-    "line_attr_float_update": ("o = Obj(); level = 12.0",
-                               "o.floor += o.alpha * (level - o.floor)"),
-    "line_method_call": ("o = Obj()", "o.meth(1)"),
-    "line_method_call_threshold": ("o = Obj()", "t = o.threshold()"),
-    "line_func_call_c": ("b = bytearray(10)", "k = len(b)"),
-    "line_subscript_list": ("v = [0.0] * 16; s = [1.0] * 16; i = 3", "v[i] = s[i]"),
-    "line_alloc_bytearray64": ("", "b = bytearray(64)"),
-    "line_alloc_list3": ("a = 1; b = 2; c = 3", "l = [a, b, c]"),
-    "line_alloc_tuple2": ("a = 1; b = 2", "t = (a, b)"),
-    "line_if_compare": ("s = 5; q = 3", "if s < q:\n                pass"),
-    "line_global_load": ("", "g = G"),
-    "line_int16_item_abs": ("a = np.zeros(512, dtype=np.int16); j = 7; thr = 100.0",
-                            "k = abs(int(a[j])) <= thr"),
     "ulab_imul_scalar_1350": ("a = np.linspace(0, 1, 1350)", "c = a\n            c *= 1.0"),
     "ulab_array_from_int16_slice_32": ("blk = np.zeros(512, dtype=np.int16); c = 3; size = 32",
                                        "x = np.array(blk[c * size:(c + 1) * size], "
                                        "dtype=np.float)"),
-    "ulab_band_power_4": ("a = np.linspace(0, 1, 4); b = np.linspace(1, 2, 4)",
-                          "c = (a * a + b * b) * a"),
-    "ulab_band_power_16": ("a = np.linspace(0, 1, 16); b = np.linspace(1, 2, 16)",
-                           "c = (a * a + b * b) * a"),
-    "ulab_band_power_32": ("a = np.linspace(0, 1, 32); b = np.linspace(1, 2, 32)",
-                           "c = (a * a + b * b) * a"),
 }
+HANDWRITTEN.update(("ulab_band_power_%d" % n, (
+    "a = np.linspace(0, 1, %d); b = np.linspace(1, 2, %d)" % (n, n), "c = (a * a + b * b) * a"))
+    for n in (4, 16, 32))
 LOOP_WHILE_SRC = "def _mk():\n    def run(n):\n        j = 0\n        while j < n:\n" \
                  "            j += 1\n    return run\n"
 
@@ -54,6 +34,32 @@ def _guest_obj_source():
     node = next(n for n in ast.parse(src).body
                 if isinstance(n, ast.ClassDef) and n.name == "_Obj")
     return ast.get_source_segment(src, node).replace("class _Obj:", "class Obj:", 1)
+
+
+def guest_line_cases():
+    """guest_bench.py's interpreted-line cases (its ``@case`` factories named ``loop_*`` and
+    ``line_*``) as ``{name: (setup, stmt)}`` in ``cases.source()`` form: the factory's set-up
+    and ``run(n)``'s statements before its loop are the set-up, the loop's body the statement
+    (``_Obj`` named ``Obj``). ``loop_while`` is :data:`LOOP_WHILE_SRC`."""
+    with open(os.path.join(HERE, "guest_bench.py")) as f:
+        src = f.read()
+    out = {}
+    for node in ast.parse(src).body:
+        deco = node.decorator_list[0] if isinstance(node, ast.FunctionDef) \
+            and node.decorator_list else None
+        if not (isinstance(deco, ast.Call) and getattr(deco.func, "id", None) == "case"):
+            continue
+        name = deco.args[0].value
+        run = next(n for n in node.body if isinstance(n, ast.FunctionDef) and n.name == "run")
+        loop = next(n for n in run.body if isinstance(n, (ast.For, ast.While)))
+        if not name.startswith(("loop_", "line_")) or isinstance(loop, ast.While):
+            continue
+        setup = [n for n in node.body if n is not run and not isinstance(n, ast.Return)]
+        setup += run.body[:run.body.index(loop)]
+        out[name] = ("; ".join(ast.get_source_segment(src, n) for n in setup).replace(
+                         "_Obj()", "Obj()"),
+                     "\n".join(ast.get_source_segment(src, n) for n in loop.body))
+    return out
 
 
 FILENAME = "<armsim case>"
@@ -93,7 +99,7 @@ class _Counter:
 def _namespace():
     """The guest's globals; Obj's methods are case code (the guest interprets them too)."""
     from host_emulator.openmv.ulab import numpy as unp, utils
-    ns = {"np": unp, "utils": utils, "math": math, "G": 12345}
+    ns = {"np": unp, "utils": utils, "math": math, "G": 12345, "MASK": 0x3FFFFFFF}
     exec(compile(_guest_obj_source(), FILENAME, "exec"), ns)
     return ns
 
@@ -117,7 +123,8 @@ def per_iteration(src):
 
 
 def case_sources():
-    out = {name: case_mod.source(setup, stmt) for name, (setup, stmt) in HANDWRITTEN.items()}
+    hand = dict(guest_line_cases(), **HANDWRITTEN)
+    out = {name: case_mod.source(setup, stmt) for name, (setup, stmt) in hand.items()}
     out["loop_while"] = LOOP_WHILE_SRC
     for name, _reps, setup, stmt in case_mod.CASES + case_mod.CLEAN_CASES:
         out.setdefault(name, case_mod.source(setup, stmt))
