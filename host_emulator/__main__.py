@@ -1,4 +1,5 @@
-"""``python -m host_emulator run SCRIPT [options]``: run board code on the emulated Nicla Vision."""
+"""``python -m host_emulator run [SCRIPT] [--flash DIR] [options]``: run board code on the emulated
+Nicla Vision (docs/emulator.md)."""
 
 import argparse
 import sys
@@ -12,14 +13,16 @@ def main(argv=None):
         description="Run OpenMV board code on an emulated Nicla Vision.")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a board script")
-    run.add_argument("script")
+    run.add_argument("script", nargs="?", default=None,
+                     help="the script to run as main.py (default: main.py of --flash)")
     run.add_argument("--firmware", choices=profiles.NAMES, default="4.4",
                      help="firmware profile (default 4.4)")
     run.add_argument("--seconds", type=float, default=None,
                      help="stop after this much device time")
     run.add_argument("--flash", default=None,
-                     help="flash folder (default: the script's folder; for board/main.py the "
-                          "deploy layout)")
+                     help="the flash folder, as staged (default: a flash staged for the script "
+                          "when pyproject.toml [tool.host_emulator.flash] declares a stager for "
+                          "it, as for board/main.py; else the script's folder)")
     run.add_argument("--stimulus", default="constant",
                      help="constant[:LEVEL] | png:DIR | wav:FILE | virtual:walk[,...] | A+B")
     run.add_argument("--truth", default=None, help="write ground truth CSV per camera frame")
@@ -34,7 +37,7 @@ def main(argv=None):
                             flash=args.flash, stimulus=args.stimulus, truth=args.truth,
                             serial_log=args.serial_log, pty=args.pty, realtime=args.realtime,
                             quiet=False, costs=args.costs)
-    except (stimulus.StimulusError, OSError) as exc:
+    except (stimulus.StimulusError, OSError) as exc:      # staging.FlashError is an OSError
         sys.stderr.write("error: %s\n" % exc)
         return 2
     except KeyboardInterrupt:

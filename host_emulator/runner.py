@@ -12,17 +12,14 @@ import csv
 import fcntl
 import os
 import select
-import shutil
 import struct
 import sys
-import tempfile
 import threading
 import time
 import tty
 
-from host_emulator import boardlib, runtime, stimulus as stimulus_mod
+from host_emulator import boardlib, runtime, staging, stimulus as stimulus_mod
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TRUTH_COLUMNS = stimulus_mod.TRUTH_KEYS
 
 
@@ -39,27 +36,6 @@ class RunResult:
     def __repr__(self):
         return "RunResult(exit_code=%d, device_s=%.3f)" % (self.exit_code,
                                                            self.summary["device_s"])
-
-
-def stage_flash(dest):
-    """Write the deploy layout of this repository into ``dest``: main.py, lib/, models/."""
-    board = os.path.join(REPO, "board")
-    shutil.copy2(os.path.join(board, "main.py"), os.path.join(dest, "main.py"))
-    if os.path.exists(os.path.join(board, "config.json")):
-        shutil.copy2(os.path.join(board, "config.json"), os.path.join(dest, "config.json"))
-    lib = os.path.join(dest, "lib")
-    os.makedirs(lib, exist_ok=True)
-    src_lib = os.path.join(board, "lib")
-    for name in sorted(os.listdir(src_lib)) if os.path.isdir(src_lib) else []:
-        if name.endswith(".py"):
-            shutil.copy2(os.path.join(src_lib, name), os.path.join(lib, name))
-    models = os.path.join(dest, "models")
-    os.makedirs(models, exist_ok=True)
-    src_models = os.path.join(REPO, "models")
-    for name in sorted(os.listdir(src_models)) if os.path.isdir(src_models) else []:
-        if name.endswith((".tflite", ".json")):
-            shutil.copy2(os.path.join(src_models, name), os.path.join(models, name))
-    return dest
 
 
 _TCGETS2 = 0x802C542A          # struct termios2: c_ospeed at byte 40 (any baud, BOTHER included)
@@ -166,10 +142,6 @@ class PtyBridge:
         os.close(self.master)
 
 
-def _is_project_main(script):
-    return os.path.realpath(script) == os.path.realpath(os.path.join(REPO, "board", "main.py"))
-
-
 def _feed_rx(dev, rx):
     if rx is None:
         return
@@ -208,10 +180,14 @@ def boot(dev, flash, script, board=None):
             board = None
 
 
-def run(script, firmware="4.4", seconds=None, flash=None, stimulus="constant", truth=None,
+def run(script=None, firmware="4.4", seconds=None, flash=None, stimulus="constant", truth=None,
         serial_log=None, pty=False, realtime=False, on_tx=None, rx=None, quiet=True,
         costs="central"):
     """Run ``script`` on a fresh device and return a :class:`RunResult`.
+
+    ``flash``: the flash folder (a staged flash: ``--flash DIR``); without a ``script`` its
+    ``main.py`` runs. Without ``flash`` a script with a stager (``staging``: the repository's
+    ``board/main.py``) boots from a freshly staged flash, any other from its own folder.
 
     ``costs``: the device-time cost set, ``"central"`` or ``"pessimistic"``
     (``runtime.CostModel``, ``docs/device_time.md``).
@@ -220,19 +196,18 @@ def run(script, firmware="4.4", seconds=None, flash=None, stimulus="constant", t
     ``on_tx(data, t_us)`` sees every byte the board sends. ``quiet=False`` prints the summary
     (and a traceback) on stderr."""
     source = stimulus_mod.parse(stimulus)
+    with staging.prepared(script, flash) as (flash, script):
+        return _run(script, flash, source, firmware, seconds, truth, serial_log, pty, realtime,
+                    on_tx, rx, quiet, costs)
+
+
+def _run(script, flash, source, firmware, seconds, truth, serial_log, pty, realtime, on_tx, rx,
+         quiet, costs):
     dev = runtime.Device(firmware, stimulus=source, seconds=seconds, realtime=realtime or pty,
                          costs=costs)
     runtime.set_device(dev)
     if truth:
         dev.truth = []
-    staged = None
-    if flash is None:
-        if _is_project_main(script):
-            staged = tempfile.TemporaryDirectory(prefix="paw-flash-")
-            flash = stage_flash(staged.name)
-            script = os.path.join(flash, "main.py")
-        else:
-            flash = os.path.dirname(os.path.abspath(script))
     closers = []
     if serial_log:
         log = open(serial_log, "wb")
@@ -269,8 +244,6 @@ def run(script, firmware="4.4", seconds=None, flash=None, stimulus="constant", t
         wall = time.perf_counter() - wall0
         for close in closers:
             close()
-        if staged is not None:
-            staged.cleanup()
     if truth:
         write_truth(truth, dev.truth)
     summary = summarize(dev, wall)

@@ -18,12 +18,12 @@ roll pitch yaw impact terrain`` and ``impacts() -> [(t_us, terrain), ...]``.
   virtual paw: ``tools/virtual_paw/plugin.py``).
 """
 
-import importlib
 import os
-import tomllib
 import wave
 
 import numpy as np
+
+from host_emulator import plugins
 
 HEIGHT, WIDTH = 160, 240
 RATE = 16000
@@ -163,8 +163,7 @@ options = _options          # for registered sources: "A=1,B=2" -> dict, errors 
 number = _number
 
 _SOURCES = {}               # kind -> factory(arg, spec) -> source
-PYPROJECT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                         "pyproject.toml")
+PYPROJECT = plugins.PYPROJECT
 
 
 def register(kind, factory):
@@ -177,14 +176,7 @@ def register(kind, factory):
 
 def declared(path=PYPROJECT):
     """``{kind: "module:function"}`` from ``[tool.host_emulator.stimulus]`` of ``path``."""
-    try:
-        with open(path, "rb") as fh:
-            table = tomllib.load(fh)
-    except FileNotFoundError:
-        return {}
-    except tomllib.TOMLDecodeError as exc:
-        raise StimulusError("%s: %s" % (path, exc)) from None
-    return dict(table.get("tool", {}).get("host_emulator", {}).get("stimulus", {}))
+    return plugins.declared("stimulus", path, StimulusError)
 
 
 def _factory(kind, spec):
@@ -193,14 +185,9 @@ def _factory(kind, spec):
     target = declared().get(kind)
     if target is None:
         return None
-    module_name, _, function = target.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        raise StimulusError("stimulus %r needs %s (pyproject.toml [tool.host_emulator.stimulus]), "
-                            "which is not importable (%s)" % (spec, module_name, exc)) from None
-    if function:
-        register(kind, getattr(module, function))
+    factory = plugins.load(target, "stimulus", "stimulus %r" % spec, StimulusError)
+    if factory is not None:
+        register(kind, factory)
     if kind not in _SOURCES:
         raise StimulusError("stimulus %r: %s registers no source %r" % (spec, target, kind))
     return _SOURCES[kind]

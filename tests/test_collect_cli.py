@@ -136,11 +136,11 @@ def test_force_command_records_from_the_emulated_paw(tmp_path, capsys):
     replayed marker video: a static pose, so each row's force is the sensor's, rotated."""
     import subprocess
     import sys
-    from host_emulator import runner
+    from tools.flash import stage as stage_flash
     from tools import dataset
     flash = tmp_path / "flash"
     flash.mkdir()
-    runner.stage_flash(str(flash))
+    stage_flash(str(flash))
     (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "half"}}')
     scene = MarkerScene(size=(640, 480), focal=1000.0, tilt=(35.0, 10.0))
     angles = (10.0, -5.0, 30.0)
@@ -186,12 +186,12 @@ def test_audio_command_stitches_requested_clips_from_the_emulated_paw(tmp_path, 
     (``--append``) to an earlier force recording."""
     import subprocess
     import sys
-    from host_emulator import runner
+    from tools.flash import stage as stage_flash
     from tools import dataset
     from tools.virtual_paw.stimulus import make
     flash = tmp_path / "flash"
     flash.mkdir()
-    runner.stage_flash(str(flash))
+    stage_flash(str(flash))
     (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "half"}}')
     with dataset.DatasetWriter(tmp_path / "out", {"source": "rig"}) as w:    # the force part
         for k in range(2):

@@ -25,13 +25,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from host_emulator import runner
 from tools import dataset, features
 from tools.collect.ftsensor import NetFT
 from tools.collect.paw import READ_SIZE, PawStream
 from tools.collect.pose import MarkerPose
 from tools.collect.session import record_force, record_strikes
 from tools.collect.simrig import MarkerScene, NetFTSimulator
+from tools.flash import stage as stage_flash
 from tools.pawlink.connection import Connection
 from tools.virtual_paw.stimulus import make
 
@@ -91,7 +91,7 @@ class SimRig:
 def _start_emulator(tmp_path):
     flash = tmp_path / "flash"
     flash.mkdir()
-    runner.stage_flash(str(flash))
+    stage_flash(str(flash))
     (flash / "config.json").write_text(json.dumps(
         {"mode": "collect", "collect": {"frame": FRAME, "audio": "stream"}}))
     truth = tmp_path / "truth.csv"

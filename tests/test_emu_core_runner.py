@@ -178,10 +178,3 @@ def test_pty_round_trip_survives_reconnection(tmp_path):
             proc.kill()
         proc.stderr.close()
 
-
-def test_project_main_gets_the_deploy_layout(tmp_path):
-    flash = runner.stage_flash(str(tmp_path))
-    names = sorted(os.listdir(flash))
-    assert "main.py" in names and "lib" in names and "models" in names
-    libs = sorted(p.name for p in (REPO / "board" / "lib").glob("*.py"))
-    assert sorted(os.listdir(os.path.join(flash, "lib"))) == libs

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from host_emulator import runner
 from tests.test_pawlink import PtyDevice
 from tools import pawlink
+from tools.flash import stage as stage_flash
 from tools.pawlink.decoder import decode_bytes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,7 +40,7 @@ def _flash(dest):
     if (ROOT / "models" / "force.tflite").exists() or not (published.exists() and sidecar.exists()):
         return ["board/main.py"]
     dest.mkdir()
-    runner.stage_flash(str(dest))
+    stage_flash(str(dest))
     shutil.copy(published, dest / "models" / published.name)
     shutil.copy(sidecar, dest / "models" / "force.json")
     return [str(dest / "main.py"), "--flash", str(dest)]
@@ -189,7 +189,7 @@ def test_full_frames_cross_the_pty_without_loss(tmp_path):
     arrives complete and in sequence, at the rate the link sustains."""
     flash = tmp_path / "flash"
     flash.mkdir()
-    runner.stage_flash(str(flash))
+    stage_flash(str(flash))
     (flash / "config.json").write_text('{"mode": "collect", "collect": {"frame": "full"}}')
     proc = subprocess.Popen([PY, "-m", "host_emulator", "run", str(flash / "main.py"), "--flash",
                              str(flash), "--pty", "--seconds", "30"],

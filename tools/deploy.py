@@ -15,8 +15,13 @@ because the flash root is the cwd on every supported release but is not the same
 the FAT is mounted at ``/`` on 4.4 (``src/omv/ports/stm32/main.c@v4.4.2``) and at ``/flash``
 under a virtual root from 4.6 on (``scripts/libraries/_boot.py@v4.6.20``, ``@v5.0.0``, which
 ``os.chdir("/flash")``). For the same reason free space is ``os.statvfs(".")``: ``statvfs("/")``
-of the virtual root is all zeros (``extmod/vfs.c``). :func:`stage` writes that layout to a host
-folder; it is what ``tools.budget`` measures too.
+of the virtual root is all zeros (``extmod/vfs.c``). :func:`stage` (``tools.flash``, the one
+stager) writes that layout to a host folder; the emulator boots it and ``tools.budget``
+measures it too.
+
+The parts: ``tools.flash`` stages the image (``.mpy`` included), ``tools.deploy_device`` runs
+mpremote and the device-side code, ``tools.deploy_hello`` asks the reset board for its hello;
+this module holds the steps (check, plan, stage on the device, commit, verify) and the CLI.
 
 ``main.py`` runs only on the first soft reset after power-up on every supported release
 (``exec_boot_script("main.py")`` under ``first_soft_reset`` in ``main.c@v4.4.2``,
@@ -27,19 +32,22 @@ mpremote's soft reset on connect (needed for the unix-port virtual device, which
 reset; ``feasibility.md`` section 3) and then ends without the final reset.
 """
 import argparse
-import hashlib
-import json
-import os
-import re
-import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-TASKS = ("force", "terrain")
+from tools.deploy_device import (COMMIT, HASH, MKDIRS, PROBE, RMTREE, STAGE, DeployError,
+                                 Device, port_exists)
+from tools.deploy_hello import hello, hello_request, read_hello
+from tools.flash import (MPY_CROSS, REPO, TASKS, compile_mpy, model_source, sha256, sidecars,
+                         stage)
+
+# the deploy's parts, under the names callers and tests use (tools.budget: stage, compile_mpy)
+__all__ = ["COMMIT", "HASH", "MKDIRS", "MPY_CROSS", "PROBE", "REPO", "RMTREE", "STAGE", "TASKS",
+           "DeployError", "Device", "check_device", "compile_mpy", "deploy", "hello",
+           "hello_request", "model_source", "port_exists", "read_hello", "sha256", "sidecars",
+           "stage"]
+
 #: Firmware each emulator profile covers, as (profile, first, last) (host_emulator/profiles.py,
 #: docs/deploy.md): 4.4.0-4.4.2 (``tf``; regression takes array.array), 4.5.6-4.8.x (``ml``;
 #: v4.8 is argued in docs/fidelity.md) and 5.0.x (``ml.Model`` without ``load_to_fb``).
@@ -52,264 +60,6 @@ UNSUPPORTED = (((0, 0, 0), (4, 3, 99), "older than any profile"),
                ((4, 9, 0), (4, 99, 99), "no 4.x release after 4.8 has been read"),
                ((5, 1, 0), (99, 99, 99), "newer than the newest profile (5.0)"))
 MIN_FIRMWARE = SUPPORTED[0][1]
-MPY_CROSS = [str(Path(sys.executable).parent / "mpy-cross")]
-
-
-class DeployError(RuntimeError):
-    """A deploy problem with a message that says what to do."""
-
-
-# -- the flash image ---------------------------------------------------------------------
-def sidecars(models=None):
-    """``{task: Path}``: ``models/<task>.json``, else the reference sidecar for that task."""
-    models = Path(models or REPO / "models")
-    found = {}
-    for task in TASKS:
-        for path in (models / ("%s.json" % task), models / "reference" / ("%s.json" % task)):
-            if path.is_file():
-                found[task] = path
-                break
-    return found
-
-
-def model_source(sidecar_path):
-    """(flash name, host path) of the model a sidecar names (``source`` wins over ``model``)."""
-    try:
-        meta = json.loads(Path(sidecar_path).read_text())
-        name = meta["model"]
-    except (OSError, ValueError, KeyError) as e:
-        raise DeployError("%s: cannot read field 'model' (%s)" % (sidecar_path, e))
-    if "source" in meta:
-        src = (REPO / meta["source"]).resolve()
-    else:
-        src = Path(sidecar_path).parent / name
-    if not src.is_file():
-        raise DeployError("%s: model file %s not found" % (sidecar_path, src))
-    return name, src
-
-
-def compile_mpy(src, dst):
-    """``mpy-cross -march=armv7emsp`` (Cortex-M7 with single-precision FPU); raises on error."""
-    out = subprocess.run(MPY_CROSS + ["-march=armv7emsp", "-o", str(dst), str(src)],
-                         capture_output=True, text=True)
-    if out.returncode:
-        raise DeployError("mpy-cross %s: %s" % (src, (out.stderr or out.stdout).strip()))
-
-
-def stage(out, board=None, models=None, mpy=False, chosen=None):
-    """Write the flash image into ``out``; return ``[(flash path, host file)]`` in copy order
-    (flash paths relative to the flash root, which is the device's cwd)."""
-    board = Path(board or REPO / "board")
-    out = Path(out)
-    if not (board / "main.py").is_file():
-        raise DeployError("%s: no main.py" % board)
-    (out / "lib").mkdir(parents=True, exist_ok=True)
-    (out / "models").mkdir(exist_ok=True)
-    files = []
-    shutil.copyfile(board / "main.py", out / "main.py")
-    files.append(("main.py", out / "main.py"))
-    for src in sorted((board / "lib").glob("*.py")):
-        if mpy:
-            dst = out / "lib" / (src.stem + ".mpy")
-            compile_mpy(src, dst)
-        else:
-            dst = out / "lib" / src.name
-            shutil.copyfile(src, dst)
-        files.append(("lib/" + dst.name, dst))
-    config = board / "config.json"
-    if config.is_file():
-        shutil.copyfile(config, out / "config.json")
-        files.append(("config.json", out / "config.json"))
-    for task, path in sorted((sidecars(models) if chosen is None else chosen).items()):
-        name, src = model_source(path)
-        shutil.copyfile(src, out / "models" / name)
-        shutil.copyfile(path, out / "models" / ("%s.json" % task))
-        files.append(("models/" + name, out / "models" / name))
-        files.append(("models/%s.json" % task, out / "models" / ("%s.json" % task)))
-    return files
-
-
-def sha256(path):
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-# -- the device --------------------------------------------------------------------------
-BUSY = re.compile(r"in use by another program|could not exclusively lock|Device or resource "
-                  r"busy|Resource temporarily unavailable")
-NO_REPL = re.compile(r"failed to access|No such file|could not enter raw repl", re.I)
-
-
-def port_exists(port):
-    """Whether ``port`` names a serial port that is there (a path, a port pyserial lists, or a
-    name mpremote resolves itself: ``a0``, ``id:...``, ``socket://...``)."""
-    if re.match(r"^([acu]\d+|auto|id:.*|port:.*|\w+://.*)$", port):
-        return True
-    if os.path.exists(port):
-        return True
-    try:
-        from serial.tools import list_ports
-        return any(p.device == port for p in list_ports.comports())
-    except Exception:           # any exception: no way to list, so let mpremote try
-        return True
-
-
-def short_error(text):
-    """The one line of mpremote's output that says what went wrong (an OSError line, say)."""
-    lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
-    for line in reversed(lines):
-        if re.search(r"Error|errno|ENOSPC|EIO|ENOENT|failed", line):
-            return line
-    return lines[-1] if lines else "no output"
-
-
-class Device:
-    """mpremote (the real CLI, as a subprocess) on one serial port."""
-
-    def __init__(self, port, resume=False, timeout=60):
-        self.port = port
-        self.resume = resume
-        self.timeout = timeout
-
-    def run(self, *commands, what=None):
-        """Run mpremote commands (lists of words, chained with ``+``); return stdout.
-        ``what``: names the step in the one-line error."""
-        argv = [sys.executable, "-m", "mpremote", "connect", self.port]
-        if self.resume:
-            argv.append("resume")
-        for i, cmd in enumerate(commands):
-            argv += (["+"] if i else []) + list(cmd)
-        try:
-            out = subprocess.run(argv, capture_output=True, text=True, timeout=self.timeout)
-        except subprocess.TimeoutExpired:
-            raise DeployError("%s: no answer from the device within %d s (is another program "
-                              "such as OpenMV IDE using it?)" % (self.port, self.timeout))
-        text = out.stdout + out.stderr
-        if out.returncode:
-            if BUSY.search(text):
-                if not port_exists(self.port):
-                    raise DeployError("%s does not exist: is the Nicla Vision plugged in? "
-                                      "(python -m mpremote devs lists the ports)" % self.port)
-                raise DeployError("%s is busy: close OpenMV IDE, serial monitors or other "
-                                  "mpremote sessions and retry" % self.port)
-            if NO_REPL.search(text) and what is None:
-                raise DeployError("%s: cannot talk to a MicroPython REPL there (%s)"
-                                  % (self.port, short_error(text)))
-            raise DeployError("%s: %s" % (what or "mpremote " + " ".join(argv[4:])[:60],
-                                          short_error(text)))
-        return out.stdout
-
-    def eval_json(self, code, what=None):
-        """exec ``code`` on the device; its last printed line is JSON."""
-        out = self.run(["exec", code], what=what).strip().splitlines()
-        try:
-            return json.loads(out[-1])
-        except (IndexError, ValueError):
-            raise DeployError("unexpected answer from the device: %r" % "\n".join(out)[-200:])
-
-
-#: what deploy owns on the flash: a file here that the new image does not carry is from an
-#: earlier deploy and is removed (reported)
-OWNED = ("main.py", "config.json", "lib", "models")
-STAGE = ".deploy/new"
-COMMIT = ".deploy/commit"
-
-# Device code: the OpenMV release, the file system's block size and free blocks, and every file
-# deploy owns with its size and SHA-256; whether a committed deploy is unfinished.
-PROBE = """
-import sys, os, json, hashlib, binascii
-r = {"impl": sys.implementation.name, "omv": None, "cwd": os.getcwd()}
-try:
-    import omv
-    r["omv"] = [omv.version_major, omv.version_minor, omv.version_patch]
-    r["board"] = omv.board_type()
-except ImportError:
-    pass
-try:
-    s = os.statvfs(".")
-    r["bsize"] = s[0]
-    r["bfree"] = s[4]
-    r["free"] = s[0] * s[4]
-except (AttributeError, OSError):
-    r["free"] = None
-def sha(p):
-    h = hashlib.sha256()
-    with open(p, "rb") as f:
-        while True:
-            b = f.read(512)
-            if not b:
-                break
-            h.update(b)
-    return binascii.hexlify(h.digest()).decode()
-files = {}
-def walk(p):
-    try:
-        st = os.stat(p)
-    except OSError:
-        return
-    if st[0] & 0x4000:
-        for e in os.ilistdir(p):
-            walk(p + "/" + e[0])
-    else:
-        try:
-            files[p] = [st[6], sha(p)]
-        except OSError:
-            files[p] = [st[6], None]
-for p in %r:
-    walk(p)
-r["files"] = files
-def exists(p):
-    try:
-        os.stat(p)
-        return True
-    except OSError:
-        return False
-r["pending"] = exists(%r)
-r["staging"] = exists(".deploy")
-print(json.dumps(r))
-""" % (OWNED, COMMIT)
-
-HASH = """
-import hashlib, binascii, json
-r = {}
-for p in %r:
-    h = hashlib.sha256()
-    try:
-        with open(p, "rb") as f:
-            while True:
-                b = f.read(512)
-                if not b:
-                    break
-                h.update(b)
-        r[p] = binascii.hexlify(h.digest()).decode()
-    except OSError:
-        r[p] = None
-print(json.dumps(r))
-"""
-
-RMTREE = """
-import os
-def rm(p):
-    try:
-        st = os.stat(p)
-    except OSError:
-        return
-    if st[0] & 0x4000:
-        for e in list(os.ilistdir(p)):
-            rm(p + "/" + e[0])
-        os.rmdir(p)
-    else:
-        os.remove(p)
-rm(%r)
-"""
-
-MKDIRS = """
-import os
-for d in %r:
-    try:
-        os.mkdir(d)
-    except OSError:
-        pass
-"""
 
 
 def finish_source(board=None):
@@ -496,77 +246,20 @@ def _stage_and_commit(dev, changed, stale, want, tmp):
         raise DeployError(str(e) + kept) from None
 
 
-#: baud for the host's own serial opens: any rate but the ones that hand the USB CDC to another
-#: protocol (921600 and 12000000 on 4.x: OpenMV IDE debug mode, ``usbd_cdc_interface.c``;
-#: 921600 on 5.0: the OpenMV protocol, ``protocol/omv_protocol.h@v5.0.0``); 1200 resets the
-#: board into its bootloader (``MICROPY_HW_USB_CDC_1200BPS_TOUCH``). USB ignores it otherwise.
-HOST_BAUD = 115200
-
-
-def hello_request(seq=0):
-    """A REQ_HELLO frame with no 0x03 byte in it: while main.py runs, USB_VCP(0) is attached to
-    the REPL with Ctrl-C as its interrupt character (``usbd_cdc_receive``; ``pyexec.c`` sets
-    it), so a 0x03 from the host raises KeyboardInterrupt in the firmware. The host picks the
-    sequence number, so it can always pick one whose frame (CRC included) avoids 0x03."""
-    from tools.pawlink.protocol import P
-
-    for k in range(seq, seq + 0x10000):
-        frame = P.encode(P.REQUEST, k & 0xFFFF, 0, bytes([P.REQ_HELLO]))
-        if 3 not in frame:
-            return bytes(frame)
-    raise AssertionError("every hello request contains 0x03")
-
-
-def hello(port, wait_s=10.0):
-    """Wait for the port to come back after the hard reset, ask the running firmware for a
-    hello and describe it."""
-    import serial
-
-    end = time.monotonic() + wait_s
-    ser = None
-    while ser is None and time.monotonic() < end:
-        try:
-            ser = serial.Serial(port, HOST_BAUD, timeout=0.2)
-        except (serial.SerialException, OSError):
-            time.sleep(0.2)         # re-enumerating after the reset
-    if ser is None:
-        return "the port did not come back within %.0f s of the reset" % wait_s
-    with ser:
-        time.sleep(0.5)             # let main.py reach its loop
-        ser.write(hello_request())
-        text = read_hello(iter(lambda: ser.read(4096) if time.monotonic() < end else b"", b""))
-    return text or "no hello message within %.0f s after the reset (is main.py running? " \
-        "watch the board's LED, or python -m tools.pawlink)" % wait_s
-
-
-def read_hello(chunks):
-    """The first hello message in the byte ``chunks`` as one line, or None."""
-    from tools.pawlink.decoder import Decoder
-
-    dec = Decoder()
-    for data in chunks:
-        for msg in dec.feed(data):
-            if msg.kind == "hello":
-                f = msg.fields
-                models = ", ".join("%s %s.." % (k, v[:12]) for k, v in sorted(f["models"].items()))
-                return "hello: firmware %s, profile %s, models: %s; terrain labels %s" % (
-                    f["fw_version"], f["profile"], models or "none", "/".join(f["labels"]))
-    return None
-
-
 def main(argv=None):
+    from tools.pawlink.cli import run_command
+
     ap = argparse.ArgumentParser(prog="python -m tools.deploy", description=__doc__.split("\n")[0])
     ap.add_argument("--port", required=True, help="serial port of the board, e.g. /dev/ttyACM0")
     ap.add_argument("--mpy", action="store_true", help="copy lib/ as .mpy (mpy-cross armv7emsp)")
     ap.add_argument("--resume", action="store_true",
                     help="do not soft-reset on connect or at the end (virtual device)")
     args = ap.parse_args(argv)
-    try:
+
+    def work():
         deploy(args.port, mpy=args.mpy, resume=args.resume)
-    except DeployError as e:
-        print("deploy: error: %s" % e, file=sys.stderr)
-        return 2
-    return 0
+
+    return run_command(work, [(DeployError, 2, "deploy: error: %s")])
 
 
 if __name__ == "__main__":

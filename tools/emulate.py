@@ -13,13 +13,13 @@ firmware tests and benchmark.
 import argparse
 import json
 import os
-import shutil
 import sys
 import tempfile
 
 import numpy as np
 
 from host_emulator import boardlib, profiles, runner
+from tools import flash as flash_image
 from tools.pawlink.decoder import Decoder
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -44,52 +44,41 @@ def probe_terrain_contract():
     return contract
 
 
-def stage(dest, config=None, models=MODELS, reference=True, probe=True):
+def stage(dest, config=None, models=MODELS, reference=True, probe=True, board=None):
     """Write a flash folder for ``board/main.py`` into ``dest``; return (dest, notes).
 
-    ``config``: a dict written as ``config.json`` in the flash root. For a task whose
-    ``<task>.tflite`` and ``<task>.json`` are not in ``models`` the published reference sidecar
-    (``models/reference/<task>.json``) and the model it names (``source``) are used instead
-    when ``reference`` is true; for terrain, whose published model the firmware rejects,
-    ``probe`` swaps in :func:`probe_terrain_contract`. ``notes`` says what each task got.
+    The flash is ``tools.flash.stage``'s, as deploy writes it, with the models chosen here:
+    ``<task>.json`` of ``models`` and the model it names, else (``reference``) the published
+    reference sidecar (``models/reference/<task>.json``) and the model it names (``source``);
+    for terrain, whose published model the firmware rejects, ``probe`` swaps in
+    :func:`probe_terrain_contract`. A model file that is absent is left out (the firmware
+    reports it). ``config``: a dict written as ``config.json`` in the flash root. ``notes`` says
+    what each task got.
     """
-    runner.stage_flash(dest)
-    flash_models = os.path.join(dest, "models")
-    for name in os.listdir(flash_models):
-        os.remove(os.path.join(flash_models, name))
-    notes = []
-    for task in ("force", "terrain"):
+    chosen, notes = {}, []
+    for task in flash_image.TASKS:
         side = os.path.join(models, task + ".json")
         if os.path.exists(side):
             with open(side) as f:
-                model = json.load(f)["model"]
-            shutil.copy2(side, flash_models)
-            if os.path.exists(os.path.join(models, model)):
-                shutil.copy2(os.path.join(models, model), flash_models)
-            notes.append("%s: trained model models/%s" % (task, model))
+                notes.append("%s: trained model models/%s" % (task, json.load(f)["model"]))
+            chosen[task] = side
             continue
-        ref = os.path.join(MODELS, "reference", task + ".json")
         if not reference:
             notes.append("%s: no model" % task)
             continue
+        ref = os.path.join(MODELS, "reference", task + ".json")
         with open(ref) as f:
             contract = json.load(f)
-        src = os.path.join(REPO, contract["source"])
         note = "%s: no trained model yet; published reference %s" % (task, contract["model"])
+        chosen[task] = ref
         if task == "terrain" and probe:
-            contract = probe_terrain_contract()
+            chosen[task] = probe_terrain_contract()
             note += (" under a probe sidecar with this project's features (the published "
                      "features are not supported): its labels are meaningless")
-        with open(os.path.join(flash_models, task + ".json"), "w") as f:
-            json.dump(contract, f, indent=1)
-        if os.path.exists(src):
-            shutil.copy2(src, os.path.join(flash_models, contract["model"]))
-            notes.append(note)
-        else:
-            notes.append("%s: no trained model and %s is absent" % (task, contract["source"]))
-    if config is not None:
-        with open(os.path.join(dest, "config.json"), "w") as f:
-            json.dump(config, f)
+        if not os.path.exists(os.path.join(REPO, contract["source"])):
+            note = "%s: no trained model and %s is absent" % (task, contract["source"])
+        notes.append(note)
+    flash_image.stage(dest, board=board, chosen=chosen, config=config, missing_ok=True)
     return dest, notes
 
 
@@ -202,12 +191,15 @@ def score(result, rec):
 
 
 class Live:
-    """A light rich table: latest force vs truth, last terrain, status."""
+    """A light rich table: latest force vs truth, last terrain, status (the latest message of
+    each kind is kept by pawlink's monitor, ``MonitorState``)."""
 
     def __init__(self, console):
         from rich.live import Live as RichLive
+
+        from tools.pawlink.monitor import MonitorState
         self._live = RichLive(console=console, refresh_per_second=4, transient=True)
-        self.force = self.terrain = self.status = None
+        self.state = MonitorState()
 
     def __enter__(self):
         self._live.__enter__()
@@ -219,33 +211,27 @@ class Live:
     def update(self, msg):
         from rich.table import Table
         from host_emulator import runtime
-        if msg.kind == "force":
-            self.force = msg
-        elif msg.kind == "terrain":
-            self.terrain = msg
-        elif msg.kind == "status":
-            self.status = msg
-        else:
-            return
-        if msg.kind == "force" and msg.seq % 8:
+        self.state.update(msg)
+        if msg.kind not in ("force", "terrain", "status") or (msg.kind == "force"
+                                                               and msg.seq % 8):
             return
         rows = getattr(runtime.device(), "truth", None) or []
         t = Table(title="TRACE Paw firmware (emulated) - device t %.2f s"
                   % (runtime.device().now_us() / 1e6), min_width=72)
         for col in ("", "fx N", "fy N", "fz N", "terrain"):
             t.add_column(col)
-        if self.force is not None:
-            t.add_row("estimate", "%.1f" % self.force.fx, "%.1f" % self.force.fy,
-                      "%.1f" % self.force.fz,
-                      self.terrain.label if self.terrain is not None else "-")
+        force, terrain, status = self.state.force, self.state.terrain, self.state.status
+        if force is not None:
+            t.add_row("estimate", *("%.1f" % v for v in force),
+                      terrain.label if terrain is not None else "-")
         if rows:
             r = rows[-1]
             t.add_row("truth", "%.1f" % r["fx"], "%.1f" % r["fy"], "%.1f" % r["fz"],
                       str(r["terrain"]))
-        if self.status is not None:
-            s = self.status
+        if status is not None:
             t.caption = "fps %.1f  dropped %d  impacts %d  heap free %d  faults %s" % (
-                s.fps, s.frames_dropped, s.impacts, s.heap_free, ",".join(s.fault_names) or "-")
+                status.fps, status.frames_dropped, status.impacts, status.heap_free,
+                ",".join(status.fault_names) or "-")
         self._live.update(t)
 
 

@@ -30,6 +30,7 @@ from tools.collect.paw import READ_SIZE, PawError, PawStream
 from tools.collect.pose import MarkerPose, PoseError, load_intrinsics
 from tools.collect.recorder import PUBLISHED_RANGES
 from tools.dataset import TERRAINS, DatasetError, check_target
+from tools.pawlink.cli import run_command
 from tools.pawlink.connection import Connection, NoHello, ProtocolMismatch
 
 ERRORS = (SensorError, atical.CalibrationError, CameraError, PoseError, PawError,
@@ -226,14 +227,8 @@ def run_calibrate(args):
 def main(argv=None):
     args = _args(argv)
     run = {"force": run_force, "audio": run_audio, "calibrate-camera": run_calibrate}[args.cmd]
-    try:
-        run(args)
-    except ERRORS as exc:
-        sys.stderr.write("error: %s\n" % exc)
-        return 2
-    except KeyboardInterrupt:
-        return 130
-    return 0
+    return run_command(lambda: run(args),
+                       [(ERRORS, 2, "error: %s"), (KeyboardInterrupt, 130, None)])
 
 
 if __name__ == "__main__":

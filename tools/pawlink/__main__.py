@@ -25,6 +25,7 @@ from pathlib import Path
 import serial
 
 from . import api
+from .cli import run_command
 from .connection import DEFAULT_BAUD, NoHello, ProtocolMismatch
 from .csvout import CsvWriter
 from .decoder import Decoder
@@ -146,46 +147,49 @@ def main(argv=None):
     q.add_argument("--frame-id", default="paw")
     args = parser.parse_args(argv)
 
-    try:
-        if args.command == "decode":
-            if not Path(args.file).is_file():
-                raise CliError("%s: no such log file" % args.file)
-            if args.csv:
-                check_output(args.csv, "CSV", [args.file], args.force)
-            decode(args.file, args.csv)
-            return 0
-        if args.command == "record":        # every output checked before anything is opened
-            check_output(args.out, "MCAP recording", [args.port], args.force)
-            if args.csv:
-                check_output(args.csv, "CSV", [args.port, args.out], args.force)
-                if Path(args.csv).resolve() == Path(args.out).resolve():
-                    raise CliError("%s: given as both --out and --csv" % args.csv)
-        if args.command == "serve":
-            serve = _serve_module()
-        paw = api.open(args.port, baudrate=args.baud, hello_timeout=args.hello_timeout)
-        if args.command == "monitor":
-            from . import monitor
-            if args.once or args.duration:
-                sys.stdout.write(monitor.capture(paw, args.duration or 3.0))
-            else:
-                monitor.monitor(paw)
-        elif args.command == "record":
-            from . import record
-            counts = record.record(paw, args.out, args.frame_id, args.csv, args.duration,
-                                   args.chunk_kib, progress=_progress)
-            sys.stderr.write("\n%s: %s\n%s\n" % (args.out, counts, paw.stats.summary()))
+    def where(exc):                         # a file that cannot be read or written after all
+        return exc.filename or getattr(args, "out", None) or getattr(args, "file", "")
+
+    return run_command(lambda: _command(args), [
+        ((CliError, NoHello, ProtocolMismatch, serial.SerialException, ConnectionError), 2,
+         lambda exc: "error: %s" % str(exc).strip().splitlines()[0]),
+        (OSError, 2, lambda exc: "error: %s: %s" % (where(exc), exc.strerror or exc)),
+        (KeyboardInterrupt, 130, None),
+    ])
+
+
+def _command(args):
+    """The command's work; :func:`main` turns its expected errors into one line."""
+    if args.command == "decode":
+        if not Path(args.file).is_file():
+            raise CliError("%s: no such log file" % args.file)
+        if args.csv:
+            check_output(args.csv, "CSV", [args.file], args.force)
+        decode(args.file, args.csv)
+        return 0
+    if args.command == "record":        # every output checked before anything is opened
+        check_output(args.out, "MCAP recording", [args.port], args.force)
+        if args.csv:
+            check_output(args.csv, "CSV", [args.port, args.out], args.force)
+            if Path(args.csv).resolve() == Path(args.out).resolve():
+                raise CliError("%s: given as both --out and --csv" % args.csv)
+    if args.command == "serve":
+        serve = _serve_module()
+    paw = api.open(args.port, baudrate=args.baud, hello_timeout=args.hello_timeout)
+    if args.command == "monitor":
+        from . import monitor
+        if args.once or args.duration:
+            sys.stdout.write(monitor.capture(paw, args.duration or 3.0))
         else:
-            serve.serve(paw, args.host, args.ws_port, args.frame_id, args.duration,
-                        announce=lambda text: sys.stderr.write(text + "\n"))
-    except (CliError, NoHello, ProtocolMismatch, serial.SerialException, ConnectionError) as exc:
-        sys.stderr.write("error: %s\n" % str(exc).strip().splitlines()[0])
-        return 2
-    except OSError as exc:                  # a file that cannot be read or written after all
-        where = exc.filename or getattr(args, "out", None) or getattr(args, "file", "")
-        sys.stderr.write("error: %s: %s\n" % (where, exc.strerror or exc))
-        return 2
-    except KeyboardInterrupt:
-        return 130
+            monitor.monitor(paw)
+    elif args.command == "record":
+        from . import record
+        counts = record.record(paw, args.out, args.frame_id, args.csv, args.duration,
+                               args.chunk_kib, progress=_progress)
+        sys.stderr.write("\n%s: %s\n%s\n" % (args.out, counts, paw.stats.summary()))
+    else:
+        serve.serve(paw, args.host, args.ws_port, args.frame_id, args.duration,
+                    announce=lambda text: sys.stderr.write(text + "\n"))
     return 0
 
 

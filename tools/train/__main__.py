@@ -355,22 +355,16 @@ def run_export(a):
 def main(argv=None):
     a = _args(argv)
     from tools.dataset import DatasetError
+    from tools.pawlink.cli import run_command
     from tools.train.export import ExportCheckError
     run = {"all": run_train, "force": run_train, "terrain": run_train, "grid": run_grid,
            "calibrate": run_calibrate, "export": run_export,
            "calibration-table": run_calibration_table, "walk": run_walk}[a.cmd]
-    try:
-        run(a)
-    except DatasetError as e:
-        print("error: bad dataset: %s" % e, file=sys.stderr)
-        return 2
-    except CliError as e:
-        print("error: %s" % e, file=sys.stderr)
-        return 2
-    except ExportCheckError as e:
-        print("error: export check failed, no model written: %s" % e, file=sys.stderr)
-        return 3
-    return 0
+    return run_command(lambda: run(a), [
+        (DatasetError, 2, "error: bad dataset: %s"),
+        (CliError, 2, "error: %s"),
+        (ExportCheckError, 3, "error: export check failed, no model written: %s"),
+    ])
 
 
 if __name__ == "__main__":
