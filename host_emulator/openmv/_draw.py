@@ -10,10 +10,8 @@
 - v5.0.0 (``lib/imlib/draw.c@v5.0.0``): as v4.6.20, with the start error of a thick line
   clamped at 0 (``err = IM_MAX(err, 0)``).
 
-Rectangles and ellipses (``scratch_draw_*``) are the same in all three (v5.0.0 computes the
-ellipse rotation angle in float instead of double). A rotated ellipse goes through libm's
-``tanf``/``sinf``/``cosf``; the emulator's float32 results of those may differ from newlib's in
-the last bit (inferred: not compared on hardware). Integer maths follows
+Rectangles (``scratch_draw_rectangle``) are the same in all three; ellipses are in
+``_ellipse``. Integer maths follows
 C (division truncates toward zero); float maths is float32 (``fast_sqrtf`` is ``vsqrt.f32``,
 ``fast_floorf`` ``vcvtm``, ``fast_roundf`` ``vcvtr``: round half to even).
 """
@@ -21,6 +19,8 @@ C (division truncates toward zero); float maths is float32 (``fast_sqrtf`` is ``
 import math
 
 import numpy as np
+
+from host_emulator.openmv._pixfmt import BINARY, RGB565, view_of
 
 f32 = np.float32
 
@@ -48,15 +48,34 @@ SIN_TABLE = [f32(float("%9.6f" % math.sin(math.radians(i)))) for i in range(360)
 COS_TABLE = [f32(float("%9.6f" % math.cos(math.radians(i)))) for i in range(360)]
 
 
+def _fast_atanf(xx):
+    """``fast_atanf`` (fmath.c): Cephes single-precision arctangent."""
+    xx = f32(xx)
+    sign = -1 if xx < 0 else 1
+    x = f32(-xx) if xx < 0 else xx
+    if x > f32(2.414213562373095):
+        y = f32(math.pi / 2)
+        x = f32(-(f32(1.0) / x))
+    elif x > f32(0.4142135623730950):
+        y = f32(math.pi / 4)
+        x = f32(f32(x - f32(1.0)) / f32(x + f32(1.0)))
+    else:
+        y = f32(0.0)
+    z = f32(x * x)
+    poly = f32(f32(f32(f32(f32(f32(f32(f32(8.05374449538e-2) * z) - f32(1.38776856032e-1)) * z)
+                           + f32(1.99777106478e-1)) * z) - f32(3.33329491539e-1)) * z)
+    y = f32(y + f32(f32(poly * x) + x))
+    return f32(-y) if sign < 0 else y
+
+
 class Canvas:
     """Pixel access to an image as imlib's macros do it (``imlib.h``)."""
 
     def __init__(self, img):
-        from host_emulator.openmv import image as _image
         self.w, self.h, self.fmt = img._w, img._h, img._fmt
-        self.binary = self.fmt == _image.BINARY
-        self.rgb = self.fmt == _image.RGB565
-        self.pix = _image._view(img)
+        self.binary = self.fmt == BINARY
+        self.rgb = self.fmt == RGB565
+        self.pix = view_of(img)
 
     def set(self, x, y, c):
         """``imlib_set_pixel``: bounds-checked store of a raw value."""
@@ -93,26 +112,26 @@ class Canvas:
             self.pix[y, x] = ((old * err) + ((c & 0xFF) * (256 - err))) >> 8 & 0xFF
 
 
-def _point_fill(cv, cx, cy, r0, r1, c):
+def point_fill(cv, cx, cy, r0, r1, c):
     for y in range(r0, r1 + 1):
         for x in range(r0, r1 + 1):
             if x * x + y * y <= r0 * r0:
                 cv.set(cx + x, cy + y, c)
 
 
-def _xline(cv, x1, x2, y, c):
+def xline(cv, x1, x2, y, c):
     while x1 <= x2:
         cv.set(x1, y, c)
         x1 += 1
 
 
-def _yline(cv, x, y1, y2, c):
+def yline(cv, x, y1, y2, c):
     while y1 <= y2:
         cv.set(x, y1, c)
         y1 += 1
 
 
-# --- lines ---------------------------------------------------------------------------------
+# --- lines ----------------------------------------------------------------------------------------
 def lb_clip_line(x1, y1, x2, y2, x, y, w, h):
     """Liang-Barsky clip (``imlib.c``); None when nothing is left."""
     xdelta, ydelta = x2 - x1, y2 - y1
@@ -166,6 +185,36 @@ def _thin_line(cv, x0, y0, x1, y1, c):
             y0 += sy
 
 
+def _thick_walk(cv, u0, v0, v1, su, sv, du, dv, e2, th, c, clamp, swap):
+    """The thick anti-aliased walk of ``imlib_draw_line`` (draw.c@v4.6.20, @v5.0.0): one step
+    along the major axis ``v`` a row, spread over the minor axis ``u``; ``du``/``dv`` are the
+    minor/major deltas scaled to 256. draw.c writes it twice, once per axis; ``swap`` says that
+    ``u`` is y (the line is more horizontal than vertical)."""
+    def at(u, v):
+        return (v, u) if swap else (u, v)
+    u1 = cdiv(e2 + cdiv(th, 2), dv)
+    err = u1 * dv - cdiv(th, 2)
+    if clamp:
+        err = max(err, 0)
+    u0 -= u1 * su
+    while True:
+        u1 = u0
+        cv.set_aa(*at(u1, v0), err, c)
+        e2 = dv - err - th
+        while e2 + dv < 256:
+            u1 += su
+            cv.set(*at(u1, v0), c)
+            e2 += dv
+        cv.set_aa(*at(u1 + su, v0), e2, c)
+        if v0 == v1:
+            break
+        err += du
+        if err > 256:
+            err -= dv
+            u0 += su
+        v0 += sv
+
+
 def _line_aa(cv, x0, y0, x1, y1, c, th, clamp):
     clipped = lb_clip_line(x0, y0, x1, y1, 0, 0, cv.w, cv.h)
     if clipped is None:
@@ -181,49 +230,9 @@ def _line_aa(cv, x0, y0, x1, y1, c, th, clamp):
     dy = cdiv(ey * 256, e2)
     th = 256 * (th - 1)
     if dx < dy:
-        x1 = cdiv(e2 + cdiv(th, 2), dy)
-        err = x1 * dy - cdiv(th, 2)
-        if clamp:
-            err = max(err, 0)
-        x0 -= x1 * sx
-        while True:
-            x1 = x0
-            cv.set_aa(x1, y0, err, c)
-            e2 = dy - err - th
-            while e2 + dy < 256:
-                x1 += sx
-                cv.set(x1, y0, c)
-                e2 += dy
-            cv.set_aa(x1 + sx, y0, e2, c)
-            if y0 == y1:
-                break
-            err += dx
-            if err > 256:
-                err -= dy
-                x0 += sx
-            y0 += sy
+        _thick_walk(cv, x0, y0, y1, sx, sy, dx, dy, e2, th, c, clamp, False)
     else:
-        y1 = cdiv(e2 + cdiv(th, 2), dx)
-        err = y1 * dx - cdiv(th, 2)
-        if clamp:
-            err = max(err, 0)
-        y0 -= y1 * sy
-        while True:
-            y1 = y0
-            cv.set_aa(x0, y1, err, c)
-            e2 = dx - err - th
-            while e2 + dx < 256:
-                y1 += sy
-                cv.set(x0, y1, c)
-                e2 += dx
-            cv.set_aa(x0, y1 + sy, e2, c)
-            if x0 == x1:
-                break
-            err += dy
-            if err > 256:
-                err -= dx
-                y0 += sy
-            x0 += sx
+        _thick_walk(cv, y0, x0, x1, sy, sx, dy, dx, e2, th, c, clamp, True)
 
 
 def _line_44(cv, x0, y0, x1, y1, c, thickness):
@@ -234,7 +243,7 @@ def _line_44(cv, x0, y0, x1, y1, c, thickness):
     dy, sy = abs(y1 - y0), 1 if y0 < y1 else -1
     err = cdiv(dx if dx > dy else -dy, 2)
     while True:
-        _point_fill(cv, x0, y0, -t0, t1, c)
+        point_fill(cv, x0, y0, -t0, t1, c)
         if x0 == x1 and y0 == y1:
             break
         e2 = err
@@ -253,7 +262,7 @@ def draw_line(cv, x0, y0, x1, y1, c, th, tag):
         _line_aa(cv, x0, y0, x1, y1, c, th, clamp=(tag == "v5.0.0"))
 
 
-# --- rectangles ----------------------------------------------------------------------------
+# --- rectangles -----------------------------------------------------------------------------------
 def draw_rectangle(cv, rx, ry, rw, rh, c, thickness, fill):
     if fill:
         for y in range(ry, ry + rh):
@@ -263,15 +272,15 @@ def draw_rectangle(cv, rx, ry, rw, rh, c, thickness, fill):
         t0, t1 = thickness // 2, (thickness - 1) // 2
         k = ry + rh - 1
         for i in range(rx - t0, rx + rw + t1):
-            _yline(cv, i, ry - t0, ry + t1, c)
-            _yline(cv, i, k - t0, k + t1, c)
+            yline(cv, i, ry - t0, ry + t1, c)
+            yline(cv, i, k - t0, k + t1, c)
         k = rx + rw - 1
         for i in range(ry - t0, ry + rh + t1):
-            _xline(cv, rx - t0, rx + t1, i, c)
-            _xline(cv, k - t0, k + t1, i, c)
+            xline(cv, rx - t0, rx + t1, i, c)
+            xline(cv, k - t0, k + t1, i, c)
 
 
-# --- circles -------------------------------------------------------------------------------
+# --- circles --------------------------------------------------------------------------------------
 def _circle_thin(cv, cx, cy, r, c, fill):
     x, y = r, 0
     err = 2 - 2 * r
@@ -283,10 +292,10 @@ def _circle_thin(cv, cx, cy, r, c, fill):
         cv.set_aa(cx - x, cy + y, i, c)
         cv.set_aa(cx - y, cy - x, i, c)
         if fill:
-            _xline(cv, cx, cx + x - 1, cy - y, c)
-            _yline(cv, cx + y, cy, cy + x - 1, c)
-            _xline(cv, cx - x + 1, cx, cy + y, c)
-            _yline(cv, cx - y, cy - x + 1, cy, c)
+            xline(cv, cx, cx + x - 1, cy - y, c)
+            yline(cv, cx + y, cy, cy + x - 1, c)
+            xline(cv, cx - x + 1, cx, cy + y, c)
+            yline(cv, cx - y, cy - x + 1, cy, c)
         if x == 0:
             break
         e2, x2 = err, x
@@ -321,14 +330,14 @@ def _circle_ring(cv, cx, cy, r, c, thickness):
     y = 0
     erro, erri = 1 - xo, 1 - xi
     while xo >= y:
-        _xline(cv, cx + xi, cx + xo, cy + y, c)
-        _yline(cv, cx + y, cy + xi, cy + xo, c)
-        _xline(cv, cx - xo, cx - xi, cy + y, c)
-        _yline(cv, cx - y, cy + xi, cy + xo, c)
-        _xline(cv, cx - xo, cx - xi, cy - y, c)
-        _yline(cv, cx - y, cy - xo, cy - xi, c)
-        _xline(cv, cx + xi, cx + xo, cy - y, c)
-        _yline(cv, cx + y, cy - xo, cy - xi, c)
+        xline(cv, cx + xi, cx + xo, cy + y, c)
+        yline(cv, cx + y, cy + xi, cy + xo, c)
+        xline(cv, cx - xo, cx - xi, cy + y, c)
+        yline(cv, cx - y, cy + xi, cy + xo, c)
+        xline(cv, cx - xo, cx - xi, cy - y, c)
+        yline(cv, cx - y, cy - xo, cy - xi, c)
+        xline(cv, cx + xi, cx + xo, cy - y, c)
+        yline(cv, cx + y, cy - xo, cy - xi, c)
         y += 1
         if erro < 0:
             erro += 2 * y + 1
@@ -349,7 +358,7 @@ def _circle_ring(cv, cx, cy, r, c, thickness):
 def draw_circle(cv, cx, cy, r, c, thickness, fill, tag):
     if tag == "v4.4.2":
         if fill:
-            _point_fill(cv, cx, cy, -r, r, c)
+            point_fill(cv, cx, cy, -r, r, c)
         elif thickness > 0:
             _circle_ring(cv, cx, cy, r, c, thickness)
         return
@@ -363,108 +372,3 @@ def draw_circle(cv, cx, cy, r, c, thickness, fill, tag):
         xi_tmp, t0 = _circle_ring(cv, cx, cy, r, c, thickness)
         _circle_thin(cv, cx, cy, r + t0, c, False)
         _circle_thin(cv, cx, cy, xi_tmp, c, False)
-
-
-# --- ellipses ------------------------------------------------------------------------------
-def _shear_y(dx, shear_dx, shear_dy):
-    return fast_floorf(f32(f32(f32(dx) * f32(shear_dy)) / f32(shear_dx)))
-
-
-def _sheared_ellipse(cv, x0, y0, width, height, filled, shear_dx, shear_dy, c, thickness):
-    t0, t1 = thickness // 2, (thickness - 1) // 2
-    if not ((thickness > 0 or filled) and shear_dx != 0):
-        return
-
-    def pixel(dx, dy):
-        _point_fill(cv, x0 + dx, y0 + dy + _shear_y(dx, shear_dx, shear_dy), -t0, t1, c)
-
-    def line(dx, dy0, dy1):
-        yy = y0 + _shear_y(dx, shear_dx, shear_dy)
-        _yline(cv, x0 + dx, yy + dy0, yy + dy1, c)
-
-    def plot(x, y):
-        if filled:
-            line(x, -y, y)
-            line(-x, -y, y)
-        else:
-            pixel(x, y)
-            pixel(-x, y)
-            pixel(x, -y)
-            pixel(-x, -y)
-
-    a2, b2 = width * width, height * height
-    x, y = 0, height
-    sigma = 2 * b2 + a2 * (1 - 2 * height)
-    while b2 * x <= a2 * y:
-        plot(x, y)
-        if sigma >= 0:
-            sigma += 4 * a2 * (1 - y)
-            y -= 1
-        sigma += b2 * (4 * x + 6)
-        x += 1
-    x, y = width, 0
-    sigma = 2 * a2 + b2 * (1 - 2 * width)
-    while a2 * y <= b2 * x:
-        plot(x, y)
-        if sigma >= 0:
-            sigma += 4 * b2 * (1 - x)
-            x -= 1
-        sigma += a2 * (4 * y + 6)
-        y += 1
-
-
-def _fast_atanf(xx):
-    """``fast_atanf`` (fmath.c): Cephes single-precision arctangent."""
-    xx = f32(xx)
-    sign = -1 if xx < 0 else 1
-    x = f32(-xx) if xx < 0 else xx
-    if x > f32(2.414213562373095):
-        y = f32(math.pi / 2)
-        x = f32(-(f32(1.0) / x))
-    elif x > f32(0.4142135623730950):
-        y = f32(math.pi / 4)
-        x = f32(f32(x - f32(1.0)) / f32(x + f32(1.0)))
-    else:
-        y = f32(0.0)
-    z = f32(x * x)
-    poly = f32(f32(f32(f32(f32(f32(f32(f32(8.05374449538e-2) * z) - f32(1.38776856032e-1)) * z)
-                           + f32(1.99777106478e-1)) * z) - f32(3.33329491539e-1)) * z)
-    y = f32(y + f32(f32(poly * x) + x))
-    return f32(-y) if sign < 0 else y
-
-
-def _rotated_ellipse(cv, x, y, x_axis, y_axis, rotation, filled, c, thickness, tag):
-    if x_axis <= 0 or y_axis <= 0:
-        return
-    if x_axis == y_axis or rotation == 0:
-        _sheared_ellipse(cv, x, y, x_axis // 2, y_axis // 2, filled, 1, 0, c, thickness)
-    elif rotation == 90:
-        _sheared_ellipse(cv, x, y, y_axis // 2, x_axis // 2, filled, 1, 0, c, thickness)
-    else:
-        if rotation > 90:
-            rotation -= 90
-            x_axis, y_axis = y_axis, x_axis
-        if rotation > 45:
-            rotation -= 90
-            x_axis, y_axis = y_axis, x_axis
-        if tag == "v5.0.0":     # IM_DEG2RAD: float IMLIB_PI / 180.0f
-            rad = f32(f32(f32(rotation) * f32(math.pi)) / f32(180.0))
-        else:                   # (x * M_PI) / 180 in double, passed to the float libm calls
-            rad = f32(rotation * math.pi / 180)
-        tan = f32(np.tan(rad))
-        # IM_DIV(y_axis, x_axis) on two ints is an integer division
-        theta = _fast_atanf(f32(f32(cdiv(y_axis, x_axis)) * f32(-tan)))
-        ct, st = f32(np.cos(theta)), f32(np.sin(theta))
-        cr, sr = f32(np.cos(rad)), f32(np.sin(rad))
-        shear_dx = f32(f32(f32(f32(x_axis) * ct) * cr) - f32(f32(f32(y_axis) * st) * sr))
-        shear_dy = f32(f32(f32(f32(x_axis) * ct) * sr) + f32(f32(f32(y_axis) * st) * cr))
-        shear_x_axis = f32(abs(shear_dx))
-        shear_y_axis = f32(f32(y_axis * x_axis) / shear_x_axis) if shear_x_axis else f32(0)
-        _sheared_ellipse(cv, x, y, fast_floorf(shear_x_axis / f32(2)),
-                         fast_floorf(shear_y_axis / f32(2)), filled, shear_dx, shear_dy, c,
-                         thickness)
-
-
-def draw_ellipse(cv, cx, cy, rx, ry, rotation, c, thickness, fill, tag):
-    r = rotation % 180          # C: r = rotation % 180; if (r < 0) r += 180
-    _rotated_ellipse(cv, cx, cy, rx * 2, ry * 2, r, fill, c, thickness, tag)

@@ -14,7 +14,7 @@ import _profile
 BINARY = 0x08010000
 GRAYSCALE = 0x08020001
 RGB565 = 0x0C030002
-AREA = 1                    # imlib.h image_hint_t (values: host_emulator/openmv/image.py)
+AREA = 1                    # imlib.h image_hint_t (values: host_emulator/openmv/_pixfmt.py)
 BILINEAR = 2
 BICUBIC = 4
 CENTER = 128
