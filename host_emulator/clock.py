@@ -41,6 +41,7 @@ class Clock:
         self._wall0 = None      # wall clock at device time 0, set by the first pacing
         self._pace_at = 0.0
         self._host_timers = set()   # timers of the host side (rx bytes): they survive a reset
+        self._untraced = 0      # depth of untraced() calls: the tracer is off on purpose
 
     # clock -------------------------------------------------------------
     def now_us(self):
@@ -62,7 +63,7 @@ class Clock:
         # The hot path of every sleep: _rearm, _fire_timers, _update_next, _raise_pending,
         # _deliverable and _check_stop inlined (same steps in the same order; a Python call
         # costs the host a trace event too).
-        if self.tracer is not None and _gettrace() is None:
+        if self.tracer is not None and _gettrace() is None and not self._untraced:
             self.tracer.rearm()
         stop = self.stop_us
         if stop is not None and t_us > stop:
@@ -177,7 +178,7 @@ class Clock:
             self._run_pending()
 
     def _event(self, deliver=True):
-        if self.tracer is not None and _gettrace() is None:
+        if self.tracer is not None and _gettrace() is None and not self._untraced:
             self.tracer.rearm()
         self._fire_timers(self._t)
         if deliver:                     # poll(), its timers fired above
@@ -195,13 +196,17 @@ class Clock:
             raise TimeLimit()
 
     def _update_next(self):
-        nxt = self._timers[0][0] if self._timers else float("inf")
-        if self._deliverable() or self.keyboard_interrupt:
+        # _deliverable() inlined; ``if b < a: a = b`` is min(a, b) (a hot path)
+        timers = self._timers
+        nxt = timers[0][0] if timers else _INF
+        if (self._queue and not self._dispatching and not self.sched_locked) \
+                or self.keyboard_interrupt:
             nxt = self._t
-        if self.stop_us is not None:
-            nxt = min(nxt, self.stop_us)
-        if self.realtime:
-            nxt = min(nxt, self._pace_at)
+        stop = self.stop_us
+        if stop is not None and stop < nxt:
+            nxt = stop
+        if self.realtime and self._pace_at < nxt:
+            nxt = self._pace_at
         self._next = nxt
 
     def anchor(self, wall0=None):
@@ -262,6 +267,24 @@ class Clock:
         sys.settrace(self.tracer.trace)
         fn(arg)
 
+    def untraced(self, fn, *args):
+        """``fn(*args)`` with the line tracer suspended, for host-only work (a stimulus
+        source, a shim's own computation): CPython then skips the tracer's global function on
+        each of its Python calls (~0.25 us of host time each). Device time is unchanged: the
+        tracer charges board code only, and what ``fn`` charges is charged as ever. A
+        scheduled callback delivered inside (``wait_until``) is traced and charged as usual
+        (the rest of ``fn`` is then traced too)."""
+        trace = _gettrace()
+        if trace is None:
+            return fn(*args)
+        self._untraced += 1
+        sys.settrace(None)
+        try:
+            return fn(*args)
+        finally:
+            sys.settrace(trace)
+            self._untraced -= 1
+
     def print_exception(self, exc):
         """A traceback as the firmware prints it (``mp_obj_print_exception``) on stdout."""
         fmt = self.format_exception
@@ -271,5 +294,5 @@ class Clock:
     def _rearm(self):
         # CPython drops the trace function when an exception leaves it (a callback raised
         # between statements and board code caught it): put it back on the next device call.
-        if self.tracer is not None and sys.gettrace() is None:
+        if self.tracer is not None and sys.gettrace() is None and not self._untraced:
             self.tracer.rearm()

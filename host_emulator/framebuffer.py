@@ -69,7 +69,11 @@ class FrameBufferModel:
             return self.pool_frames or (self.vbuffer + self._aligned(self.frame_bytes)
                                         if self.frame_bytes else 0)
         if self.n_buffers == 1:
-            return self.vbuffer + self._aligned(self.frame_bytes) if self.frame_bytes else 0
+            frame = self.frame_bytes
+            if not frame:
+                return 0
+            align = self.align
+            return self.vbuffer + -(-int(frame) // align) * align     # _aligned, inlined
         return self.n_buffers * (self.vbuffer + self.buffer_bytes)
 
     def capacity(self):
@@ -82,7 +86,10 @@ class FrameBufferModel:
         return self._used
 
     def _note_peak(self):
-        self.peak = max(self.peak, self.frames() + self.used())
+        used = self._used
+        total = self.frames() + (used if used is not None else self.used())
+        if total > self.peak:
+            self.peak = total
 
     def set_frame(self, nbytes):
         self.frame_bytes = nbytes

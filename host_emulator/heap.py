@@ -68,7 +68,7 @@ class HeapModel:
         return -(-int(nbytes) // self.block) * self.block
 
     def _place(self, token, nbytes):
-        n = self._round(nbytes) // self.block
+        n = -(-int(nbytes) // self.block)           # blocks: _round(nbytes) // block
         if not n:
             self._where[token] = (0, 0, 0)
             return True
@@ -86,7 +86,8 @@ class HeapModel:
     def alloc(self, nbytes, what, owner=None):
         if self.locked:
             raise EmulatorMemoryError("memory allocation failed, heap is locked")
-        need = self._round(nbytes)
+        block = self.block
+        need = -(-int(nbytes) // block) * block     # _round, inlined (a hot path)
         token = self._next
         if not self._place(token, need):
             raise EmulatorMemoryError("memory allocation failed, allocating %d bytes" % nbytes)
@@ -97,13 +98,11 @@ class HeapModel:
         if owner is not None:
             # freed when the owner dies (a bare weakref callback: weakref.finalize cost the
             # host more than the allocation)
-            self._refs[token] = weakref.ref(owner, functools.partial(self._owner_died, token))
+            self._refs[token] = weakref.ref(owner, functools.partial(self.free, token))
         return token
 
-    def _owner_died(self, token, _ref):
-        self.free(token)
-
-    def free(self, token):
+    def free(self, token, _ref=None):
+        """Free the block ``token`` (``_ref``: the dead owner's weakref, when it frees it)."""
         entry = self._blocks.pop(token, None)
         if entry is None:
             return

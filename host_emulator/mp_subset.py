@@ -59,15 +59,24 @@ _ARRAY_HIDDEN = (frozenset(n for n in dir(array.array) if not n.startswith("__")
                  - {"append", "extend"})
 
 
+_STRUCT_REJECTED = frozenset(_STRUCT_CPYTHON_ONLY)
+_STRUCT_CHECKED = set()         # str formats that passed (board code reuses a few)
+
+
 def _check_struct_format(fmt):
     text = fmt.decode() if isinstance(fmt, (bytes, bytearray)) else fmt
-    if isinstance(text, str) and any(c in _STRUCT_CPYTHON_ONLY for c in text):
+    if isinstance(text, str) and not _STRUCT_REJECTED.isdisjoint(text):
         raise ValueError("bad typecode")
 
 
 def _mp_struct_call(fn):
+    checked = _STRUCT_CHECKED
+
     def call(fmt, *args):
-        _check_struct_format(fmt)
+        if type(fmt) is not str or fmt not in checked:
+            _check_struct_format(fmt)
+            if type(fmt) is str:
+                checked.add(fmt)
         return fn(fmt, *args)
     call.__name__ = fn.__name__
     return call

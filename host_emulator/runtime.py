@@ -45,7 +45,11 @@ Contract used by the module shims (keep it stable):
 - A shim module may define ``_board_import_check()``: the import bridge calls it when board
   code first imports the module (``sensor`` raises there when no camera is detected).
 - ``dev.stimulus`` -> the stimulus source (``host_emulator.stimulus``): ``frame(index, t_us)``,
-  ``audio(start_sample, n)``, ``truth_row(index, t_us)``, ``impacts()``.
+  ``audio(start_sample, n)``, ``truth_row(index, t_us)``, ``impacts()``; held as a
+  :class:`HostSource`, which runs those untraced (``.source`` is the object given).
+- ``dev.untraced(fn, *args)`` -> ``fn(*args)`` with the line tracer suspended: for host-only
+  work inside a shim that makes many Python calls (each costs the host a tracer call
+  otherwise); device time is the same either way (:meth:`Clock.untraced`).
 - ``dev.serial`` -> :class:`SerialPort`, the USB CDC / UART byte stream (``queue`` with a
   timeout, ``write`` as stdout does, ``emit`` without flow control, ``take``, ``available``;
   host-side ``feed``; ``link`` for a flow-controlled host such as the pty).
@@ -63,6 +67,7 @@ Time limit: ``Device(seconds=S)`` raises :class:`TimeLimit` (a BaseException, so
 
 import heapq
 import sys
+import weakref
 
 from host_emulator import profiles
 from host_emulator.clock import Clock
@@ -73,10 +78,39 @@ from host_emulator.heap import HeapModel, gc_pool_bytes
 from host_emulator.serial_port import SerialPort
 
 __all__ = ["COST_SETS", "Clock", "CostModel", "Device", "EmulatorMemoryError",
-           "FrameBufferModel", "HardFault", "HeapModel", "Reset", "SerialPort", "TimeLimit",
-           "cost_data", "device", "gc_pool_bytes", "set_device"]
+           "FrameBufferModel", "HardFault", "HeapModel", "HostSource", "Reset", "SerialPort",
+           "TimeLimit", "cost_data", "device", "gc_pool_bytes", "set_device"]
 
 _gettrace = sys.gettrace
+
+
+class HostSource:
+    """A stimulus source as the device holds it: the same methods, each run with the line
+    tracer suspended (:meth:`Clock.untraced`). The source is host code that never charges
+    device time nor runs board code, so nothing it does is charged either way; suspended,
+    CPython does not call the tracer on each of its Python calls. ``source`` is the object
+    given."""
+
+    __slots__ = ("source", "_device")
+
+    def __init__(self, source, device):
+        self.source = source
+        self._device = weakref.ref(device)      # no cycle: a run's device dies with the run
+
+    def frame(self, index, t_us):
+        return self._device().untraced(self.source.frame, index, t_us)
+
+    def audio(self, start_sample, n):
+        return self._device().untraced(self.source.audio, start_sample, n)
+
+    def truth_row(self, index, t_us):
+        return self._device().untraced(self.source.truth_row, index, t_us)
+
+    def __getattr__(self, name):
+        return getattr(self.source, name)
+
+    def __repr__(self):
+        return "HostSource(%r)" % (self.source,)
 
 
 class Device(Clock):
@@ -107,6 +141,17 @@ class Device(Clock):
                       "frames_dropped": 0, "callbacks_delivered": 0, "callbacks_dropped": 0,
                       "callback_device_us": 0.0, "callback_host_s": 0.0,
                       "callback_max_us": 0.0}
+
+    @property
+    def stimulus(self):
+        """The stimulus source (a :class:`HostSource` around the one given), or None."""
+        return self._stimulus
+
+    @stimulus.setter
+    def stimulus(self, source):
+        if isinstance(source, HostSource):
+            source = source.source
+        self._stimulus = None if source is None else HostSource(source, self)
 
     # watchdog and reset ------------------------------------------------
     def arm_watchdog(self, timeout_us):
@@ -203,7 +248,7 @@ _current = None
 def device():
     """The current device; one is created with the default profile on first use."""
     dev = _current
-    if dev is not None and (dev.tracer is None or _gettrace() is not None):
+    if dev is not None and (dev.tracer is None or _gettrace() is not None or dev._untraced):
         return dev                      # the hot path: every shim call comes here
     return _device_slow()
 

@@ -150,6 +150,12 @@ class SerialPort:
     def queue(self, data, timeout_ms):
         """Queue bytes, waiting for room (virtual time); return how many were queued."""
         data = bytes(data)
+        if self.link is None and self.mode is None and self._connected:
+            # the host takes every byte at once (room() unlimited, _put is emit): the loop
+            # below in one step
+            if data:
+                self.emit(data)
+            return len(data)
         dev = self._device
         sent, deadline = 0, None
         while sent < len(data):

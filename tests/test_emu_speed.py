@@ -5,6 +5,7 @@ No wall-clock gate here (CI machines are shared); the speed is measured by ``mak
 gives, so device times, heap figures, pixels and link bytes stay the same.
 """
 import os
+import sys
 import random
 import tempfile
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from host_emulator import bytecode_cost, runner, runtime
+from host_emulator import stimulus as stimulus_mod
 from host_emulator.openmv import image
 from tools import emulate
 from tools.virtual_paw import camera as camera_mod
@@ -195,3 +197,111 @@ def test_resample_walks_from_the_cache_give_the_uncached_pixels():
         rows, cols, _ = warm
         with pytest.raises(ValueError):             # the cached walks are read-only
             rows[0] = 1
+
+
+class _Probe:
+    """A stimulus source that notes whether the line tracer was on when it was called."""
+
+    def __init__(self):
+        self.traced = []
+        self.inner = stimulus_mod.Constant(90)
+
+    def frame(self, index, t_us):
+        self.traced.append(sys.gettrace() is not None)
+        return self.inner.frame(index, t_us)
+
+    def audio(self, start_sample, n):
+        self.traced.append(sys.gettrace() is not None)
+        return self.inner.audio(start_sample, n)
+
+    def truth_row(self, index, t_us):
+        return self.inner.truth_row(index, t_us)
+
+    def impacts(self):
+        return []
+
+
+def test_the_stimulus_runs_untraced_and_gives_the_device_what_it_gave_traced(tmp_path,
+                                                                              monkeypatch):
+    """The device holds a source as a HostSource: the source's calls run with the tracer off
+    (no tracer call per Python call of the virtual paw), board code around them is charged
+    as before: same clock, frames and callbacks as a source the device calls traced."""
+    script = tmp_path / "main.py"
+    script.write_text(
+        "import sensor, audio, time\n"
+        "sensor.reset()\nsensor.set_pixformat(sensor.GRAYSCALE)\n"
+        "sensor.set_framesize(sensor.HQVGA)\n"
+        "got = []\n"
+        "def cb(buf):\n    got.append(buf[0] + buf[1])\n"
+        "audio.init(channels=1, frequency=16000, gain_db=24, highpass=0.9883)\n"
+        "audio.start_streaming(cb)\n"
+        "while True:\n    img = sensor.snapshot()\n    time.sleep_ms(5)\n")
+
+    def run(untraced):
+        probe = _Probe()
+        if not untraced:        # the former path: the device calls the source itself
+            monkeypatch.setattr(runtime, "HostSource", _Traced)
+        monkeypatch.setattr(stimulus_mod, "parse", lambda spec: probe)
+        result = runner.run(str(script), seconds=0.5)
+        monkeypatch.undo()
+        assert result.exit_code == 0, result.error
+        return probe, result.device
+
+    probe, dev = run(untraced=True)
+    assert isinstance(dev.stimulus, runtime.HostSource) and dev.stimulus.source is probe
+    assert probe.traced and not any(probe.traced)
+    old_probe, old = run(untraced=False)
+    assert all(old_probe.traced)
+    assert repr(dev._t) == repr(old._t) and dev.stats == {**old.stats, "callback_host_s":
+                                                          dev.stats["callback_host_s"]}
+
+
+class _Traced(runtime.HostSource):
+    """HostSource without the suspension: the device calls the source as it did before."""
+
+    def frame(self, index, t_us):
+        return self.source.frame(index, t_us)
+
+    def audio(self, start_sample, n):
+        return self.source.audio(start_sample, n)
+
+    def truth_row(self, index, t_us):
+        return self.source.truth_row(index, t_us)
+
+
+def test_untraced_work_charges_what_it_charges_and_the_tracer_comes_back(tmp_path):
+    """Inside dev.untraced the tracer is off and stays off (runtime.device() and a charge
+    that reaches a timer do not re-arm it); afterwards it is on again."""
+    from host_emulator import boardlib
+    dev = runtime.Device("4.4")
+    runtime.set_device(dev)
+    seen = []
+    dev.add_timer(50, lambda d: seen.append(sys.gettrace()))
+
+    def work():
+        assert runtime.device() is dev
+        dev.charge(100.0)                   # passes the timer at 50 us: _event runs
+        seen.append(sys.gettrace())
+        return 7
+
+    (tmp_path / "main.py").write_text("import time\nt0 = time.ticks_us()\n")
+    board = boardlib.Board(str(tmp_path), dev)
+    with boardlib.accounting(dev, board) as tracer:
+        t0 = dev._t
+        assert dev.untraced(work) == 7
+        assert dev._t == t0 + 100.0 and seen == [None, None]
+        assert sys.gettrace() is tracer.trace
+
+
+def test_struct_formats_checked_once_still_reject_cpython_only_typecodes(tmp_path):
+    """The struct stand-in remembers formats that passed; a CPython-only typecode fails
+    every time, as str, bytes or bytearray, before and after good formats."""
+    from host_emulator import mp_subset
+    struct = mp_subset.mp_module("struct")
+    for _ in range(2):
+        assert struct.pack("<H", 7) == b"\x07\x00"
+        assert struct.unpack_from(b"<h", b"\xff\xff") == (-1,)
+        for fmt in ("<?", b"<H?", bytearray(b"<c")):
+            with pytest.raises(ValueError, match="bad typecode"):
+                struct.calcsize(fmt)
+    assert "<H" in mp_subset._STRUCT_CHECKED and "<?" not in mp_subset._STRUCT_CHECKED
