@@ -75,6 +75,7 @@ import _paw  # noqa: E402  (after the mounts)
 _paw.configure("/.stubs/ctl/control.json")
 _paw.layout = _layout
 del flash
+# running main.py: tools/armsim/heap.py runs it with these lines too, up to "except SystemExit"
 try:
     with open("/main.py") as f:
         _src = f.read()
