@@ -109,9 +109,9 @@ def test_too_few_frames_or_clips_is_one_line(tmp_path, capsys):
 
 def test_the_feature_cache_is_keyed_by_content(tmp_path):
     """A frame or clip replaced in place (same size, same mtime) must not be served stale."""
-    from tools.train import pipeline
+    from tools.train import inputs
     root = _dataset(tmp_path / "d")
-    keys = {what: pipeline._cache_key(str(root), what, None) for what in ("image", "mfcc")}
+    keys = {what: inputs._cache_key(str(root), what, None) for what in ("image", "mfcc")}
     for rel in ("frames/000001.png", "clips/sand_0000.wav"):
         path = root / rel
         st = path.stat()
@@ -121,6 +121,6 @@ def test_the_feature_cache_is_keyed_by_content(tmp_path):
         os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
         assert path.stat().st_size == st.st_size and path.stat().st_mtime_ns == st.st_mtime_ns
         for what, key in keys.items():
-            new = pipeline._cache_key(str(root), what, None)
+            new = inputs._cache_key(str(root), what, None)
             assert new != key, (rel, what)
             keys[what] = new

@@ -12,7 +12,7 @@ from tools.train.fit import (  # noqa: F401  (the stages, also as pipeline.X)
     SPLIT, block_errors, ridge, split, train_force)
 from tools.train.grid import GRID_PATIENCE, host, run_grid, strip, timer  # noqa: F401
 from tools.train.inputs import (  # noqa: F401
-    CACHE, REFERENCE, _cache_key, ensure_dataset, extra_units, force_data, load, log,
+    CACHE, REFERENCE, ensure_dataset, extra_units, force_data, load, log,
     terrain_data, unit_root)
 from tools.train.metrics import AXES, force_errors
 from tools.train.ship import (  # noqa: F401
