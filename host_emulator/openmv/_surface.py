@@ -1,7 +1,7 @@
 """What board code may touch: each release's OpenMV/MicroPython names, and a plain label for
 what the emulator lacks.
 
-The name lists are data (``names/<profile>.json``, written by ``tools/openmv_names.py`` from the
+The name lists are data (``names/<profile>.json``, written by ``tools/openmv_names/`` from the
 C sources' ``MP_QSTR`` tables at the tag each profile mirrors). With them:
 
 - a name the release has and the emulator implements: the emulator's object;
