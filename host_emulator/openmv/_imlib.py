@@ -18,11 +18,9 @@ import math
 
 import numpy as np
 
-f32 = np.float32
+from host_emulator.openmv._pixfmt import BINARY, GRAYSCALE, RGB565  # the formats' one source
 
-BINARY = 0x08010000
-GRAYSCALE = 0x08020001
-RGB565 = 0x0C030002
+f32 = np.float32
 
 
 # --- colour ---------------------------------------------------------------------------------------

@@ -170,14 +170,12 @@ class Image:
     def height(self):
         return self._h
 
-    # pixels, sequence protocol, ndarrays (_image_pixels) ------------------
-    get_pixel = _image_pixels.get_pixel
-    set_pixel = _image_pixels.set_pixel
+    # the methods written in the _image_* modules are attached below (_METHODS); the
+    # sequence protocol (_image_pixels) and the math operations (_image_lineop) are here
     __len__ = _image_pixels.length
     __iter__ = _image_pixels.iterate
     __getitem__ = _image_pixels.getitem
     __setitem__ = _image_pixels.setitem
-    to_ndarray = _image_pixels.to_ndarray
 
     # conversions (_image_to) ---------------------------------------------
     def scale(self, *args, **kwargs):
@@ -197,24 +195,7 @@ class Image:
     def to_bitmap(self, *args, **kwargs):
         return _image_to.convert(self, BINARY, False, args, kwargs)
 
-    # drawing (_image_draw) -----------------------------------------------
-    clear = _image_draw.clear
-    flush = _image_draw.flush
-    draw_line = _image_draw.draw_line
-    draw_rectangle = _image_draw.draw_rectangle
-    draw_circle = _image_draw.draw_circle
-    draw_ellipse = _image_draw.draw_ellipse
-    draw_cross = _image_draw.draw_cross
-    draw_arrow = _image_draw.draw_arrow
-    draw_edges = _image_draw.draw_edges
-    draw_keypoints = _image_draw.draw_keypoints
-
-    # images drawn onto this one, math operations (_image_lineop) ---------
-    draw_image = _image_lineop.draw_image
-    blend = _image_lineop.blend
-    replace = _image_lineop.replace
-    assign = replace
-    set = replace
+    # math operations with another image, a path or a colour (_image_lineop)
     difference = _image_lineop.math_op("difference")
     add = _image_lineop.math_op("add")
     sub = _image_lineop.math_op("sub")
@@ -234,24 +215,6 @@ class Image:
 
     invert = negate
 
-    # filters (_image_filters) --------------------------------------------
-    mean = _image_filters.mean
-    median = _image_filters.median
-    mode = _image_filters.mode
-    midpoint = _image_filters.midpoint
-    morph = _image_filters.morph
-    gaussian = _image_filters.gaussian
-    blur = gaussian
-    gaussian_blur = gaussian
-    laplacian = _image_filters.laplacian
-    binary = _image_filters.binary
-    erode = _image_filters.erode
-    dilate = _image_filters.dilate
-    open = _image_filters.open
-    close = _image_filters.close
-    gamma_corr = _image_filters.gamma_corr
-    gamma = gamma_corr
-
     # statistics (_histogram) ---------------------------------------------
     def get_histogram(self, *args, **kwargs):
         return _histogram_of(self, args, kwargs)
@@ -265,23 +228,32 @@ class Image:
     statistics = get_statistics
     get_stats = get_statistics
 
-    # geometry and equalisation (_image_geometry) -------------------------
-    lens_corr = _image_geometry.lens_corr
-    logpolar = _image_geometry.logpolar
-    linpolar = _image_geometry.linpolar
-    rotation_corr = _image_geometry.rotation_corr
-    histeq = _image_geometry.histeq
-    mean_pooled = _image_geometry.mean_pooled
-
-    # compression and files (_image_encode) -------------------------------
-    to_jpeg = _image_encode.to_jpeg
-    compress = to_jpeg
-    save = _image_encode.save
-
 
 def check_roi(img, roi):
     """``roi`` argument -> (x, y, w, h) clipped to ``img``, with OpenMV's ValueErrors."""
     return _args.clip_roi(img, roi)
+
+
+# Image's methods written as functions of the image, by module: "name", or "alias=name" for a
+# second name of the same method (py_image.c's locals table binds both to one function)
+_METHODS = (
+    (_image_pixels, "get_pixel set_pixel to_ndarray"),
+    (_image_draw, "clear flush draw_line draw_rectangle draw_circle draw_ellipse draw_cross "
+                  "draw_arrow draw_edges draw_keypoints"),
+    (_image_lineop, "draw_image blend replace assign=replace set=replace"),
+    (_image_filters, "mean median mode midpoint morph gaussian blur=gaussian "
+                     "gaussian_blur=gaussian laplacian binary erode dilate open close "
+                     "gamma_corr gamma=gamma_corr"),
+    (_image_geometry, "lens_corr logpolar linpolar rotation_corr histeq mean_pooled"),
+    (_image_encode, "to_jpeg compress=to_jpeg save"),
+)
+
+
+def _attach(cls, table):
+    for module, names in table:
+        for spec in names.split():
+            alias, _, name = spec.rpartition("=")
+            setattr(cls, alias or name, getattr(cls, name) if alias else getattr(module, name))
 
 
 def _own_methods(cls):
@@ -293,6 +265,7 @@ def _own_methods(cls):
             value.__name__, value.__qualname__ = name, "%s.%s" % (cls.__name__, name)
 
 
+_attach(Image, _METHODS)
 _own_methods(Image)
 for _cls, _qual in ((Image, "image.Image"), (histogram, "image.histogram")):
     _surface.restrict_class(_cls, _qual)
