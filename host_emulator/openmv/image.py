@@ -267,5 +267,7 @@ def _own_methods(cls):
 
 _attach(Image, _METHODS)
 _own_methods(Image)
+for _cls in (histogram, percentile_result, statistics_result):
+    _cls.__module__ = __name__          # type(h) reads as before: image.histogram...
 for _cls, _qual in ((Image, "image.Image"), (histogram, "image.histogram")):
     _surface.restrict_class(_cls, _qual)
