@@ -318,7 +318,7 @@ INJECT = {
     "detector": "a.detector.process",
     "terrain": "a.terrain.step",
     "requests": "a.link.poll_request",
-    "audio_check": "a._check_audio",
+    "audio_check": "a.microphone.check",
     "terrain_message": "a.link.terrain",
 }
 ERRORS = ("ValueError('x')", "MemoryError()", "OSError(5)", "KeyError(1)", "ZeroDivisionError()",

@@ -295,7 +295,7 @@ def test_a_task_failing_on_every_pass_starves_no_other(tmp_path, profile, patch,
 
 def test_a_failing_status_still_sends_a_status(tmp_path):
     flash = staged(tmp_path)
-    main = FAILING.format(patch="a._check_audio = boom", exc="KeyError('x')")
+    main = FAILING.format(patch="a.microphone.check = boom", exc="KeyError('x')")
     (flash / "main.py").write_text(main)
     _, rec = run(flash, "4.4", seconds=4)
     status = rec.of("status")
@@ -322,7 +322,7 @@ import app
 a = app.App()
 estimate = a.force.estimate
 def stall(img):
-    if a.frames == 60:
+    if a.camera.frames == 60:
         try:
             os.stat("stalled")
         except OSError:

@@ -129,7 +129,7 @@ for i in range(160):
     a.step()
     if i % 40 == 39:
         time.sleep_ms({stall})     # a pass that overruns: frames wait in their buffers or drop
-print("DROPS", a.frames_dropped, "FRAMES", a.frames)
+print("DROPS", a.camera.dropped, "FRAMES", a.camera.frames)
 """
 
 

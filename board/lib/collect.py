@@ -12,15 +12,28 @@ Chosen by ``"mode": "collect"`` in ``/config.json`` (docs/configuration.md):
   ``clip_samples`` samples of the ring (480 ms), ``"stream"`` sends every block as it arrives
   (gapless, 32 kB/s; blocks of ``ring.block`` samples, 512 in this mode on every release:
   ``app.App``); either way with the time of the first sample.
+
+The collector is the app's mode in this mode (the interface of ``app.RunMode``): ``frame``
+for every camera frame, ``listen`` for each pass's audio work (``work``, the microphone's,
+then the stream), ``clip`` for REQ_AUDIO_CLIP, and no idle step (``idles``).
+
+    col = Collector(link, ring, frame="half", audio="stream", work=mic.work)
+    col.frame(t_us, index, img)
+    col.listen()
 """
+import time
+
 import force
 
 HALF = (120, 80)
 
 
 class Collector:
-    def __init__(self, link, ring, frame="full", audio="request"):
+    idles = False
+
+    def __init__(self, link, ring, frame="full", audio="request", work=None):
         self.link = link
+        self.work = work
         self.ring = ring
         self.half = frame == "half"
         self.stream = audio == "stream"
@@ -33,6 +46,11 @@ class Collector:
         if self.half:
             img = force.shrink(img, HALF[0], HALF[1])
         self.link.frame(t_us, index, img.width(), img.height(), img.bytearray())
+
+    def listen(self):
+        """The pass's audio work, then the blocks that arrived (stream mode)."""
+        self.work()
+        self.audio(time.ticks_us())
 
     def audio(self, t_us):
         """Stream mode: send the blocks that arrived since the last call."""

@@ -50,9 +50,9 @@ def frame_costs(profile, seconds, costs="central", seed=11):
 
         mfcc = board.module("mfcc")
         mfcc.MFCC.add_frame = mark("impact", mfcc.MFCC.add_frame)
-        app = board.module("app")
-        app.App.status = mark("status", app.App.status)
-        app.App.collect = mark("collect", app.App.collect)
+        status, idle = board.module("status"), board.module("idle")
+        status.Status.report = mark("status", status.Status.report)
+        idle.Idle.collect = mark("collect", idle.Idle.collect)
         frames = []
         hook = dev.on_frame
 
