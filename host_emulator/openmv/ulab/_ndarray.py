@@ -15,6 +15,8 @@ registers only its header. Work is charged to device time after it is done, so s
 callbacks run after the C call returns, as on the board.
 """
 
+from operator import attrgetter
+
 import numpy as _np
 
 from host_emulator import runtime
@@ -137,21 +139,8 @@ class ndarray:
     def dtype(self):
         return CODE[self._a.dtype]
 
-    @property
-    def shape(self):
-        return self._a.shape
-
-    @property
-    def size(self):
-        return self._a.size
-
-    @property
-    def itemsize(self):
-        return self._a.itemsize
-
-    @property
-    def strides(self):
-        return self._a.strides
+    shape, size, itemsize, strides = (property(attrgetter("_a." + name))
+                                      for name in ("shape", "size", "itemsize", "strides"))
 
     @property
     def flat(self):

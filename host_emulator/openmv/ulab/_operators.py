@@ -122,24 +122,15 @@ def unsupported(op):
     return method
 
 
-def _binary(op, reverse):
-    def method(self, other):
-        return arith(self, other, op, reverse)
-    return method
-
-
-def _inplace(op):
-    def method(self, other):
-        return inplace(self, other, op)
-    return method
-
-
 def methods():
     """``{"__add__": function, ...}``: every operator method the ndarray type gets."""
-    out = {"__%s__" % name: _binary(op, False) for name, op in BINARY.items()}
-    out.update({"__r%s__" % name: _binary(BINARY[name], True) for name in REFLECTED})
-    out.update({"__i%s__" % name: _inplace(BINARY[name]) for name in INPLACE})
-    out.update({"__%s__" % name: unsupported(name) for name in UNSUPPORTED})
+    out = {"__%s__" % name: unsupported(name) for name in UNSUPPORTED}
+    for name, op in BINARY.items():
+        out["__%s__" % name] = lambda self, other, op=op: arith(self, other, op)
+        if name in REFLECTED:
+            out["__r%s__" % name] = lambda self, other, op=op: arith(self, other, op, True)
+        if name in INPLACE:
+            out["__i%s__" % name] = lambda self, other, op=op: inplace(self, other, op)
     for name, method in out.items():
         method.__name__ = method.__qualname__ = name
     return out

@@ -1,8 +1,6 @@
 """Facts of firmware profile 4.4 (OpenMV v4.4.2, board NICLAV) used by the stand-ins.
 Must agree with host_emulator/profiles.py (tools/budget.py checks)."""
 VERSION = (4, 4, 2)
-ARCH = "NICLAV H7 1024"
-BOARD = "NICLAV"
 ULAB_VERSION = "5.1.1-2D-c"
 ULAB_MAX_DIMS = 2
 SCALE_KWONLY = False        # Image.scale: positional + x_size/y_size until v4.5.4

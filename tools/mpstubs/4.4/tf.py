@@ -9,6 +9,15 @@ import array
 import _model
 
 
+def _getters(attr, n):
+    """n methods of no argument, the i-th returning ``self.<attr>[i]`` (libtf's accessors)."""
+    def getter(index):
+        def method(self):
+            return getattr(self, attr)[index]
+        return method
+    return tuple(getter(i) for i in range(n))
+
+
 class tf_classification:
     def __init__(self, rect, output):
         self._rect = rect
@@ -17,17 +26,7 @@ class tf_classification:
     def rect(self):
         return self._rect
 
-    def x(self):
-        return self._rect[0]
-
-    def y(self):
-        return self._rect[1]
-
-    def w(self):
-        return self._rect[2]
-
-    def h(self):
-        return self._rect[3]
+    x, y, w, h = _getters("_rect", 4)
 
     def output(self):
         return self._output
@@ -59,29 +58,14 @@ class tf_model:
     def ram(self):
         return self._facts.arena + 1024
 
-    def input_height(self):
-        return self._hwc[0]
-
-    def input_width(self):
-        return self._hwc[1]
-
-    def input_channels(self):
-        return self._hwc[2]
+    input_height, input_width, input_channels = _getters("_hwc", 3)
+    output_height, output_width, output_channels = _getters("_out_hwc", 3)
 
     def input_datatype(self):
         return "float"
 
     def output_datatype(self):
         return "float"
-
-    def output_height(self):
-        return self._out_hwc[0]
-
-    def output_width(self):
-        return self._out_hwc[1]
-
-    def output_channels(self):
-        return self._out_hwc[2]
 
     def classify(self, img, roi=None, min_scale=1.0, scale_mul=0.5, x_overlap=0, y_overlap=0):
         if not 0 < min_scale <= 1:

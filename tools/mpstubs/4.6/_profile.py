@@ -1,8 +1,6 @@
 """Facts of firmware profile 4.6 (OpenMV v4.6.20, board ARDUINO_NICLA_VISION) used by the stand-ins.
 Must agree with host_emulator/profiles.py (tools/budget.py checks)."""
 VERSION = (4, 6, 20)
-ARCH = "NICLAV H7 1024"
-BOARD = "NICLAV"
 ULAB_VERSION = "6.7.3-4D"
 ULAB_MAX_DIMS = 4
 SCALE_KWONLY = True

@@ -1,8 +1,6 @@
 """Facts of firmware profile 5.0 (OpenMV v5.0.0, board ARDUINO_NICLA_VISION) used by the stand-ins.
 Must agree with host_emulator/profiles.py (tools/budget.py checks)."""
 VERSION = (5, 0, 0)
-ARCH = "NICLAV H7 1024"     # OMV_BOARD_ARCH (boards/ARDUINO_NICLA_VISION/board_config.h)
-BOARD = "NICLAV"
 ULAB_VERSION = "6.12.0-4D"
 ULAB_MAX_DIMS = 4
 SCALE_KWONLY = True

@@ -9,11 +9,11 @@ def version_string():
 
 
 def arch():
-    return _profile.ARCH
+    return "NICLAV H7 1024"     # OMV_BOARD_ARCH, the same on every profile's board
 
 
 def board_type():
-    return _profile.BOARD
+    return "NICLAV"
 
 
 def board_id():
