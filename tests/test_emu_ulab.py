@@ -42,7 +42,7 @@ def test_names_that_arrive_with_ulab_6_5(dev44):
     for name in ("random", "take", "bitwise_and"):
         with pytest.raises(AttributeError):
             getattr(np, name)
-    assert np.complex == 99                 # 6.0.12-2D-c: complex support compiled in
+    assert np.complex == 99                 # 5.1.1-2D-c: complex support compiled in
     runtime.set_device(runtime.Device("4.6"))
     with pytest.raises(AttributeError):
         np.complex

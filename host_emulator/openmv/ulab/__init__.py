@@ -2,7 +2,8 @@
 
 Board code does ``from ulab import numpy as np`` and ``from ulab import utils``; the emulator
 core maps the name ``ulab`` to this package. ``ulab.__version__`` follows the current device's
-profile (``host_emulator.profiles``: "6.0.12-2D-c" for 4.4, "6.7.3-4D" for 4.6), read at call
+profile (``host_emulator.profiles``: "5.1.1-2D-c" for 4.4, "6.7.3-4D" for 4.6,
+"6.12.0-4D" for 5.0), read at call
 time. ``docs/ulab.md`` lists what is emulated and what deliberately fails.
 """
 

@@ -65,7 +65,7 @@ _LATER = {"take": _create.take, "random": _random, "bitwise_and": _bitwise.bitwi
 
 
 def __getattr__(name):
-    """Profile-dependent names: ``complex`` with complex support (6.0.12-2D-c), and
+    """Profile-dependent names: ``complex`` with complex support (5.1.1-2D-c), and
     ``random``/``take``/bitwise from ulab 6.5 on; anything else is absent, as on the board."""
     dev = _nd.device()
     if name == "complex" and dev.profile.ulab_complex:

@@ -1,4 +1,4 @@
-"""Stand-in for ``ulab.utils``: ``spectrogram`` as in ulab 6.0.12 / 6.7.3.
+"""Stand-in for ``ulab.utils``: ``spectrogram`` as in ulab 5.1.1 / 6.7.3.
 
 ``spectrogram(x)`` returns a new float array of the same length N holding |FFT(x)| over all
 N bins (no window, no normalisation). The ``scratchpad=``, ``out=`` and ``log=`` keywords exist
