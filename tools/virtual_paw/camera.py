@@ -60,7 +60,19 @@ class Camera:
                                   for r in rows])   # half-width of each radius' non-zero patch
         self._lo = np.float32(PATCH // 2 - PAD)
         self._hi = np.array([WIDTH, HEIGHT], np.float32) + (PAD - PATCH // 2 - 1)
-        self._last_key = self._last_lit = None  # render's last lit pattern (host speed only)
+        # Host speed only: without load deform() moves no dot (displacements +-0, scale 1)
+        # whatever the orientation, so every unloaded frame (all of a swing) has the dots of
+        # dots(0, 0, 0), kept read-only, and their lit pattern is kept apart from the last one.
+        self._unloaded = None
+        self._unloaded = tuple(a.copy() for a in self.dots())
+        for a in self._unloaded:
+            a.flags.writeable = False
+        self._last_key = self._rest_lit = None
+        self._banks = {}                        # support h -> sprites of that window, flat
+        self._lit = np.empty((HEIGHT, WIDTH), np.float32)
+        self._ink = np.empty((HEIGHT, WIDTH))
+        self._img = np.empty((HEIGHT, WIDTH), np.float32)
+        self._shot = np.empty((HEIGHT, WIDTH), np.float32)
 
     def _lattice(self, rng):
         """Rest dot centres (n, 2) in sole pixels: the dots that fall inside the padded canvas."""
@@ -120,40 +132,66 @@ class Camera:
         ``yaw`` is accepted for a uniform signature: with forces in the paw frame it does not
         change the image (see :mod:`tools.virtual_paw.elastic`).
         """
+        if fx == 0.0 and fy == 0.0 and fz <= 0.0 and self._unloaded is not None:
+            return self._unloaded          # no load moves no dot (host speed only)
         du, scale = elastic.deform(self.rest, fx, fy, fz, roll, pitch, self.unit.stiffness)
         return self.to_image(self.rest + du), self.radius * scale * self.unit.camera_scale
 
     def render(self, fx=0.0, fy=0.0, fz=0.0, roll=0.0, pitch=0.0, yaw=0.0, rng=None):
         """One uint8 frame (160, 240) for a paw-frame force (N) and orientation (deg)."""
         xy, rad = self.dots(fx, fy, fz, roll, pitch, yaw)
-        key = xy.tobytes() + rad.tobytes()
-        if key != self._last_key:           # the lit pattern; the same in every swing frame
-            s = np.round((np.clip(xy, self._lo, self._hi) + PAD) * SUBPIXEL).astype(np.intp)
-            base, frac = np.divmod(s, SUBPIXEL)
-            ri = np.clip(np.round((rad - R_MIN) / R_STEP).astype(np.intp), 0,
-                         len(self._sprites) - 1)
-            # only the patch window where this frame's sprites are not zero (zeros add nothing
-            # to the sums, so the image is the same; host speed only)
-            h = int(self._support[ri].max())
-            win = slice(PATCH // 2 - h, PATCH // 2 + h + 1)
-            cover = self._sprites[ri, frac[:, 1], frac[:, 0], win, win] * self.ink[:, None, None]
-            idx = ((base[:, 1] * (WIDTH + 2 * PAD) + base[:, 0])[:, None, None]
-                   + self._kidx[:, win, win])
-            ink = np.bincount(idx.ravel(), cover.ravel(), (HEIGHT + 2 * PAD) * (WIDTH + 2 * PAD))
-            ink = ink.reshape(HEIGHT + 2 * PAD, WIDTH + 2 * PAD)[PAD:PAD + HEIGHT, PAD:PAD + WIDTH]
-            ink = np.minimum(ink, 1.0)
-            np.subtract(1.0, ink, out=ink)
-            lit = ink.astype(np.float32)
-            np.multiply(self.light, lit, out=lit)
-            self._last_key, self._last_lit = key, lit
-        img = self._last_lit.copy()
+        if xy is self._unloaded[0]:         # the lit pattern of the unloaded sole, kept
+            if self._rest_lit is None:
+                self._rest_lit = self._light_pattern(xy, rad).copy()
+                self._last_key = None       # self._lit now holds the unloaded pattern
+            lit = self._rest_lit
+        else:                               # or the last one when the dots are where they were
+            key = xy.tobytes() + rad.tobytes()
+            if key != self._last_key:
+                self._light_pattern(xy, rad)
+                self._last_key = key
+            lit = self._lit
+        img = self._img
         if rng is not None:
-            img *= np.float32(np.exp(rng.normal(0.0, 0.02)))
+            np.multiply(lit, np.float32(np.exp(rng.normal(0.0, 0.02))), out=img)
             off = int(rng.integers(NOISE_POOL))
-            img += self.sigma * self._noise[off:off + HEIGHT * WIDTH].reshape(HEIGHT, WIDTH)
+            noise = self._noise[off:off + HEIGHT * WIDTH].reshape(HEIGHT, WIDTH)
+            img += np.multiply(self.sigma, noise, out=self._shot)
+        else:
+            np.copyto(img, lit)
         img += np.float32(0.5)
         np.clip(img, 0, 255, out=img)
         return img.astype(np.uint8)
+
+    def _light_pattern(self, xy, rad):
+        """``self._lit`` (H, W) float32, returned: the light that the dots at ``xy`` (n, 2)
+        with radii ``rad`` let through, before exposure and noise (steps 3-5 above)."""
+        s = np.round((np.clip(xy, self._lo, self._hi) + PAD) * SUBPIXEL).astype(np.intp)
+        base, frac = np.divmod(s, SUBPIXEL)
+        ri = np.clip(np.round((rad - R_MIN) / R_STEP).astype(np.intp), 0,
+                     len(self._sprites) - 1)
+        # only the patch window where this frame's sprites are not zero (zeros add nothing to
+        # the sums, so the image is the same; host speed only), gathered from a flat bank
+        bank, kidx = self._bank(int(self._support[ri].max()))
+        cover = np.take(bank, (ri * SUBPIXEL + frac[:, 1]) * SUBPIXEL + frac[:, 0], axis=0)
+        cover *= self.ink[:, None]
+        idx = (base[:, 1] * (WIDTH + 2 * PAD) + base[:, 0])[:, None] + kidx
+        ink = np.bincount(idx.ravel(), cover.ravel(), (HEIGHT + 2 * PAD) * (WIDTH + 2 * PAD))
+        ink = ink.reshape(HEIGHT + 2 * PAD, WIDTH + 2 * PAD)[PAD:PAD + HEIGHT, PAD:PAD + WIDTH]
+        np.minimum(ink, 1.0, out=self._ink)
+        np.subtract(1.0, self._ink, out=self._ink)
+        return np.multiply(self._ink, self.light, out=self._lit, dtype=np.float32)
+
+    def _bank(self, h):
+        """Sprites cut to the (2h+1)^2 window about the patch centre, one flat row per (radius,
+        sub-row, sub-column), and the canvas offsets of that window."""
+        got = self._banks.get(h)
+        if got is None:
+            win = slice(PATCH // 2 - h, PATCH // 2 + h + 1)
+            bank = np.ascontiguousarray(self._sprites[:, :, :, win, win])
+            got = (bank.reshape(-1, (2 * h + 1) ** 2), self._kidx[0, win, win].ravel())
+            self._banks[h] = got
+        return got
 
     def render_batch(self, poses, rng=None, progress=False):
         """Frames (N, 160, 240) for ``poses`` (N, 6) of fx, fy, fz, roll, pitch, yaw."""
@@ -166,3 +204,4 @@ class Camera:
         for i in it:
             out[i] = self.render(*poses[i], rng=rng)
         return out
+

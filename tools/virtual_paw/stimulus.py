@@ -13,6 +13,8 @@ from tools.virtual_paw.camera import Camera
 from tools.virtual_paw.gait import FRAME_US, POSE, Gait
 from tools.virtual_paw.microphone import SAMPLE_RATE, Stream
 
+BLOCK = 64                  # frames whose poses and truth are computed together
+
 
 def _us_to_sample(t_us):
     return int(round(t_us * SAMPLE_RATE / 1e6))
@@ -26,22 +28,50 @@ class Stimulus:
         self.camera = Camera(self.unit)
         self.gait = Gait(self.seed, terrain)
         self.microphone = Stream(self.seed, self._events, gain=self.camera.unit.mic_gain)
-        self._pose_t = None
+        self._first, self._t, self._rows = 0, [], []
 
     def _events(self, until_sample):
         return [(_us_to_sample(t), terrain, strength) for t, terrain, strength in
                 self.gait.touchdowns(until_sample * 1e6 / SAMPLE_RATE)]
 
-    def _pose(self, t_us):
-        """``gait.pose(t_us)[0]``, kept for the last time asked: a frame and its truth row
-        ask for the same instant (host speed only)."""
-        if self._pose_t is None or self._pose_t[0] != t_us:
-            self._pose_t = (t_us, self.gait.pose(t_us)[0])
-        return self._pose_t[1]
+    def _row(self, index, t_us):
+        """Pose (6,) and ground truth of frame ``index`` at ``t_us``.
+
+        Host speed only: the frames the sensor asks for complete at ``int(index * FRAME_US)``,
+        so poses and truth come for up to BLOCK frames from that index in one vectorised
+        ``gait.pose`` (element-wise the same numbers as one call per frame), as far as the
+        steps already generated reach (so no step is drawn sooner than one call per frame
+        would draw it: ``impacts()`` is unchanged). Any other instant is computed alone.
+        """
+        j = index - self._first
+        if not (0 <= j < len(self._t) and self._t[j] == t_us):
+            if int(index * FRAME_US) != t_us:
+                return self._rows_at(np.array([t_us], np.float64))[0]
+            self.gait.pose(t_us)                    # the steps a call for this frame draws
+            t0 = self.gait.steps["t0"]
+            t = np.array([int(k * FRAME_US) for k in range(index, index + BLOCK)], np.float64)
+            t = t[t + 1e6 <= t0[-1]]
+            self._first, self._t, self._rows = index, t.tolist(), self._rows_at(t)
+            j = 0
+        return self._rows[j]
+
+    def _rows_at(self, t):
+        """[(pose (6,), truth dict without t_us), ...] for device times ``t`` (n,)."""
+        g = self.gait
+        poses, _ = g.pose(t)
+        k = np.searchsorted(g.steps["t0"], t, side="right") - 1
+        impact = (k >= 0) & (g.steps["t0"][np.maximum(k, 0)] > t - FRAME_US)
+        rows = []
+        for pose, values, ki, hit in zip(poses, poses.tolist(), k.tolist(), impact.tolist()):
+            truth = dict(zip(POSE, values))
+            truth["impact"] = int(hit)
+            truth["terrain"] = g.step_terrain[max(ki, 0)]
+            rows.append((pose, truth))
+        return rows
 
     def frame(self, index, t_us):
         """Camera frame (160, 240) uint8 completed at device time ``t_us``."""
-        pose = self._pose(t_us)
+        pose = self._row(index, t_us)[0]
         return self.camera.render(*pose, rng=np.random.default_rng([self.seed, 1, int(index)]))
 
     def audio(self, start_sample, n):
@@ -52,12 +82,8 @@ class Stimulus:
         """Ground truth of frame ``index``: t_us, paw-frame force (N), orientation (deg),
         impact (1 if a footstep impact starts during this frame's period, ending at t_us),
         terrain."""
-        pose = self._pose(t_us)
         row = {"t_us": int(t_us)}
-        row.update(zip(POSE, (float(v) for v in pose)))
-        k = self.gait.step_index(t_us)
-        row["impact"] = int(k >= 0 and self.gait.steps["t0"][k] > t_us - FRAME_US)
-        row["terrain"] = self.gait.step_terrain[max(k, 0)]
+        row.update(self._row(index, t_us)[1])
         return row
 
     def impacts(self):
