@@ -138,9 +138,9 @@ def test_a_callback_delivered_between_statements_is_charged_like_a_direct_call(t
     result, text = run_board(tmp_path, """
         import micropython, time
         def work(_):
-            n = 0
-            for i in range(200):
-                n += i
+            n = 200
+            while n:
+                n -= 1
         t0 = time.ticks_us()
         work(0)
         t1 = time.ticks_us()

@@ -239,8 +239,8 @@ def test_the_stimulus_runs_untraced_and_gives_the_device_what_it_gave_traced(tmp
 
     def run(untraced):
         probe = _Probe()
-        if not untraced:        # the former path: the device calls the source itself
-            monkeypatch.setattr(runtime, "HostSource", _Traced)
+        if not untraced:        # the former path: the device calls the source traced
+            monkeypatch.setattr(runtime.Device, "untraced", lambda dev, fn, *args: fn(*args))
         monkeypatch.setattr(stimulus_mod, "parse", lambda spec: probe)
         result = runner.run(str(script), seconds=0.5)
         monkeypatch.undo()
@@ -254,19 +254,6 @@ def test_the_stimulus_runs_untraced_and_gives_the_device_what_it_gave_traced(tmp
     assert all(old_probe.traced)
     assert repr(dev._t) == repr(old._t) and dev.stats == {**old.stats, "callback_host_s":
                                                           dev.stats["callback_host_s"]}
-
-
-class _Traced(runtime.HostSource):
-    """HostSource without the suspension: the device calls the source as it did before."""
-
-    def frame(self, index, t_us):
-        return self.source.frame(index, t_us)
-
-    def audio(self, start_sample, n):
-        return self.source.audio(start_sample, n)
-
-    def truth_row(self, index, t_us):
-        return self.source.truth_row(index, t_us)
 
 
 def test_untraced_work_charges_what_it_charges_and_the_tracer_comes_back(tmp_path):
