@@ -33,9 +33,17 @@ TESTS = {
                            "tests/test_emu_inference.py",
     "board/lib/backend.py": "tests/test_fw_backend.py tests/test_emu_inference.py "
                            "tests/test_fw_force.py",
-    # app: the loop's short runs (faults, camera, config, requests), the drop counts and the
-    # hardening runs; not the long walk (minutes a mutant), which SELECT leaves out
-    "board/lib/app.py": "tests/test_fw_loop.py tests/test_drops.py tests/test_fw_hardening.py",
+    # the loop (app.py): its own short whole-firmware runs (guards, requests, modes, tasks off,
+    # the watchdog restart); its parts alone, on the board's Faults, Link, ring and detector;
+    # the microphone also by release (block size, first block); the loader also with the
+    # sidecar and model faults of the loop's runs
+    "board/lib/app.py": "tests/test_fw_app.py",
+    "board/lib/tasks.py": "tests/test_fw_app_parts.py",
+    "board/lib/status.py": "tests/test_fw_app_parts.py",
+    "board/lib/camera.py": "tests/test_fw_app_parts.py",
+    "board/lib/idle.py": "tests/test_fw_app_parts.py",
+    "board/lib/microphone.py": "tests/test_fw_app_parts.py tests/test_fw_audio_callback.py",
+    "board/lib/loader.py": "tests/test_fw_app_parts.py tests/test_fw_loop.py",
     "board/lib/collect.py": "tests/test_fw_collector.py tests/test_fw_collect.py",
     # the emulator's core shims (configured; not in the default run: see docs/testing.md)
     "host_emulator/runtime.py": "tests/test_emu_core.py tests/test_emu_sensor.py",
@@ -52,7 +60,7 @@ SELECT = {
     "board/lib/force.py": "-k 'not 5.0'",      # 4.4 (x_size) and 4.6 (x_scale)
     # the MicroPython-vs-CPython MFCC check is mfcc.py's, not the configuration's
     "board/lib/paw_config.py": "-k 'not mfcc'",
-    "board/lib/app.py": "-k 'not long_walk'",
+    "board/lib/loader.py": "-k 'app_parts or missing_force or corrupt_force'",
 }
 
 

@@ -1,0 +1,471 @@
+"""The loop's parts (board/lib/tasks, status, loader, camera, microphone, idle) one at a time:
+the board's own modules on an emulated device, with the board's Faults, Link, AudioRing and
+Detector; what the link sends is read back by the host decoder. The whole loop is
+tests/test_fw_loop.py's and test_fw_hardening.py's; these pin what those runs leave open (the
+exact texts, the boundaries of each rule)."""
+import math
+import os
+
+import pytest
+
+from host_emulator import boardlib, runtime
+from tools.pawlink.decoder import decode_bytes
+
+from tests.test_fw_collector import Port
+
+BOARD = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "board")
+FRAME_US = 1e6 / 43
+
+
+class Board:
+    """The board's modules on one emulated device."""
+
+    def __init__(self, profile="4.4", **attrs):
+        self.dev = runtime.Device(profile)
+        for k, v in attrs.items():
+            setattr(self.dev, k, v)
+        runtime.set_device(self.dev)
+
+    def __getattr__(self, name):
+        mod = boardlib.load(name, flash=BOARD, device=self.dev)
+        setattr(self, name, mod)
+        return mod
+
+
+class Parts:
+    """Faults, tasks, link, camera, ring, detector, microphone, idle and status, wired as
+    app.App wires them (without opening the camera or the microphone)."""
+
+    def __init__(self, profile="4.4", block=512, blocks=8, **attrs):
+        b = self.b = Board(profile, **attrs)
+        self.F = b.faults
+        self.faults = b.faults.Faults()
+        self.tasks = b.tasks.Tasks(self.faults)
+        self.port = Port()
+        self.link = b.link.Link(self.port)
+        self.camera = b.camera.Camera(self.faults)
+        self.ring = b.audio_ring.AudioRing(blocks, block)
+        self.detector = b.detector.Detector()
+        self.mic = b.microphone.Microphone(self.ring, self.detector, self.faults)
+        self.idle = b.idle.Idle(self.camera, self.mic, 1000000)
+        self.mic.link, self.mic.idle = self.link, self.idle
+        self.status = b.status.Status(self.link, self.faults, self.tasks, self.camera, self.mic,
+                                      self.idle, 1000000, "power-on")
+
+    def messages(self, kind):
+        msgs, stats = decode_bytes(bytes(self.port.out))
+        assert stats.incomplete == 0 and stats.skipped_bytes == 0
+        return [m for m in msgs if m.kind == kind]
+
+    def block(self, value=0, late_us=0):
+        """One block into the ring, a block period after the last (``late_us`` later)."""
+        ring = self.ring
+        self.b.dev.wait_until(self.b.dev.now_us() + ring.block_us + late_us)
+        ring.callback(bytes([value & 255, (value >> 8) & 255]) * ring.block)
+
+
+# -- tasks ---------------------------------------------------------------------------------
+
+
+def test_a_failing_task_is_counted_and_named_and_its_text_goes_a_period_after_it_stopped():
+    p = Parts()
+    T, F = p.b.tasks, p.F
+    p.tasks.fail(T.T_FORCE, ValueError("x"))
+    p.tasks.fail(T.T_FORCE, ValueError("y"))
+    p.tasks.fail(T.T_AUDIO, OSError(5))
+    assert p.tasks.errors == 3
+    assert p.faults.bits == F.LOOP
+    assert p.faults.text() == "audio: OSError 5; force: ValueError y"
+    p.tasks.period()                    # both failed in this period: both texts stay
+    assert p.faults.text() == "audio: OSError 5; force: ValueError y"
+    p.tasks.fail(T.T_AUDIO, OSError(5))
+    p.tasks.period()                    # force ran clean for a whole period: its text goes
+    assert p.faults.text() == "audio: OSError 5" and p.faults.bits == F.LOOP
+    p.tasks.period()
+    assert p.faults.bits == 0 and p.faults.text() == ""
+    assert p.tasks.errors == 4
+
+
+@pytest.mark.parametrize("task", range(7))
+def test_every_task_has_its_name_and_a_memoryerror_text_made_in_advance(task):
+    p = Parts()
+    T = p.b.tasks
+    assert T.NAMES == ("camera", "force", "audio", "requests", "status", "hello", "loop")
+    assert (T.T_CAMERA, T.T_FORCE, T.T_AUDIO, T.T_REQUESTS, T.T_STATUS, T.T_HELLO,
+            T.T_LOOP) == (0, 1, 2, 3, 4, 5, 6)
+    p.tasks.fail(task, MemoryError())
+    assert p.faults.text() == T.NAMES[task] + ": MemoryError"
+    assert T.MEMORY[task] == T.NAMES[task] + ": MemoryError"
+    p.tasks.fail(task, KeyError("k"))
+    assert p.faults.text() == T.NAMES[task] + ": KeyError 'k'"
+
+
+def test_short_names_the_exception_type_and_its_text():
+    T = Board().tasks
+    assert T.short(ValueError("bad value")) == "ValueError bad value"
+    assert T.short(RuntimeError()) == "RuntimeError "
+
+
+# -- status: reset cause, watchdog, hello, status ------------------------------------------
+
+
+@pytest.mark.parametrize("cause, text", [(0, "soft"), (1, "power-on"), (2, "hard"),
+                                         (3, "watchdog"), (4, "deepsleep"), (9, "unknown")])
+def test_the_reset_cause_is_named_as_the_hello_reports_it(cause, text):
+    b = Board(reset_cause=cause)
+    assert b.status.reset_cause() == text
+
+
+def test_the_watchdog_is_off_at_zero_and_a_bad_timeout_is_a_watchdog_fault():
+    p = Parts()
+    S = p.b.status
+    assert S.start_watchdog(0, p.faults) is None and p.faults.bits == 0
+    assert S.start_watchdog(-5, p.faults) is None
+    assert p.faults.bits == p.F.WATCHDOG
+    assert p.faults.text() == "watchdog: ValueError WDT timeout too short"
+    assert S.start_watchdog(2500, p.faults) is not None
+    assert p.b.dev.watchdog[0] == 2496 * 1000
+
+
+def test_a_watchdog_restart_is_reported_for_ten_status_periods():
+    p = Parts()
+    S = p.b.status
+    S.restarted("power-on", p.faults)
+    assert p.faults.bits == 0
+    S.restarted("watchdog", p.faults)
+    assert p.faults.text() == "restart: watchdog reset"
+    st = S.Status(p.link, p.faults, p.tasks, p.camera, p.mic, p.idle, 1000000, "watchdog")
+    p.idle.heap_free = 100000
+    for k in range(S.WATCHDOG_HELD):
+        assert p.faults.bits & p.F.WATCHDOG, k
+        st.report(p.b.dev.now_us())
+    assert not p.faults.bits & p.F.WATCHDOG
+    st = S.Status(p.link, p.faults, p.tasks, p.camera, p.mic, p.idle, 1000000, "hard")
+    p.faults.set(p.F.WATCHDOG, "watchdog: kept")
+    st.report(p.b.dev.now_us())         # no restart to hold: another WATCHDOG text stays
+    assert p.faults.text() == "watchdog: kept"
+
+
+def test_the_hello_names_version_release_models_labels_and_cause():
+    p = Parts()
+    p.status.hashes = {"force": "ab" * 32}
+    p.status.hello()
+    (h,) = p.messages("hello")
+    assert h.fw_version == p.b.status.FW_VERSION == "1.1.0"
+    assert h.profile == "4.4.2 tf"
+    assert h.models == {"force": "ab" * 32}
+    assert h.labels == ["gravel", "concrete", "leaves", "snow", "sand", "grass"]
+    assert h.reset_cause == "power-on"
+
+
+def test_a_hello_that_cannot_be_sent_goes_out_without_labels_and_models():
+    p = Parts()
+    p.status.labels = ("x" * 60,) * 8   # past the link's 256-byte buffer
+    p.status.hello()
+    (h,) = p.messages("hello")
+    assert h.fw_version == "1.1.0" and h.profile == "" and h.models == {} and h.labels == []
+    assert h.reset_cause == "power-on"
+    assert p.tasks.errors == 1 and p.faults.text().startswith("hello: ValueError ")
+
+
+def test_the_status_counts_fps_heap_and_the_parts_counters():
+    p = Parts()
+    dev = p.b.dev
+    st = p.status
+    p.camera.frames, p.camera.dropped = 86, 3
+    p.mic.dropped = 2
+    p.idle.heap_free = 16 * 1024          # at the mark: no HEAP fault
+    dev.wait_until(st.t + 2000000)
+    p.idle.t_gc = dev.now_us()
+    st.send(dev.now_us())
+    (s,) = p.messages("status")
+    assert s.fps == pytest.approx(43.0) and s.frames == 86 and s.frames_dropped == 3
+    assert s.audio_dropped == 2 and s.heap_free == 16 * 1024 and s.faults == 0
+    assert s.loop_errors == 0 and s.audio_blocks == 0 and s.impacts == 0
+    p.idle.heap_free = 16 * 1024 - 1
+    st.send(dev.now_us())               # no time since the last: fps 0
+    s = p.messages("status")[-1]
+    assert s.fps == 0.0
+    assert s.faults == p.F.HEAP and s.fault_text == "heap: 16383 B free"
+    p.idle.heap_free = 16 * 1024
+    st.send(dev.now_us())
+    assert p.messages("status")[-1].faults == 0
+
+
+@pytest.mark.parametrize("behind_us, collects", [(2000000, True), (1999999, False)])
+def test_the_status_collects_the_heap_when_no_idle_slot_came_for_two_periods(behind_us,
+                                                                             collects):
+    p = Parts()
+    dev = p.b.dev
+    dev.wait_until(3000000)
+    now = dev.now_us()
+    p.idle.t_gc = now - behind_us
+    p.idle.heap_free = 0
+    p.status.report(now)
+    assert (p.idle.t_gc != now - behind_us) == collects
+    assert (p.idle.heap_free > 0) == collects
+
+
+def test_a_failing_status_is_replaced_by_the_counters_and_faults_alone():
+    p = Parts()
+    p.camera.frames = 5
+
+    def boom():
+        raise KeyError("x")
+    p.mic.check = boom
+    now = p.b.dev.now_us() + 1000
+    p.status.send(now)
+    (s,) = p.messages("status")
+    assert s.frames == 5 and s.loop_errors == 1 and s.faults == p.F.LOOP
+    assert s.fault_text == "status: KeyError 'x'"
+    assert p.status.t == now
+    assert p.idle._busy == p.camera.frames        # no idle collection after it
+
+
+# -- loader ----------------------------------------------------------------------------------
+
+
+class _Folder:
+    """A models folder whose name cannot be made (an exception no sidecar check expects)."""
+
+    def __str__(self):
+        raise TypeError("no name")
+
+
+def test_an_unexpected_exception_while_loading_names_the_file_and_the_exception():
+    p = Parts()
+    est, model = p.b.loader.load("force", p.F.FORCE_MODEL, _Folder(), p.ring, p.faults)
+    assert est is None and model is None
+    assert p.faults.bits == p.F.FORCE_MODEL
+    assert p.faults.text() == "force.json: TypeError no name"
+
+
+class _Net:
+    """Stands in for OpenMV's ``ml.Model`` (5.0): tensor shapes and dtypes only."""
+
+    def __init__(self, dtype_in, dtype_out):
+        self.input_shape = [(1, 13)]
+        self.output_shape = [(1, 2, 3)]
+        self.input_dtype = [dtype_in]
+        self.output_dtype = [dtype_out]
+
+
+class _Model:
+    def __init__(self, net):
+        self.net = net
+
+
+@pytest.mark.parametrize("dtypes, floats", [(("f", "f"), True), (("h", "f"), False),
+                                            (("f", "h"), False), (("b", "f"), False),
+                                            (("f", "B"), False)])
+def test_ml_tensors_of_int8_uint8_or_int16_are_not_float(dtypes, floats):
+    b = Board("5.0")
+    assert b.backend.GENERATION == "ml"
+    got = b.loader.model_tensors(_Model(_Net(*dtypes)))
+    assert got == ((1, 13), 6, floats)
+
+
+# -- camera ----------------------------------------------------------------------------------
+
+
+def _camera(**attrs):
+    p = Parts(**attrs)
+    assert p.camera.open()
+    assert p.camera.settle(lambda: None)
+    return p
+
+
+def test_the_settled_camera_knows_its_period_and_counts_every_dropped_frame():
+    p = _camera()
+    cam, dev = p.camera, p.b.dev
+    assert abs(cam.period - FRAME_US) < 50
+    assert cam.last_frame is not None and cam.frames == 0 and cam.dropped == 0
+    assert cam.capture() is not None and cam.frames == 1 and cam.dropped == 0
+    for m in (1, 2, 3, 10):
+        before = cam.dropped
+        dev.charge((m + 0.4) * FRAME_US)
+        t = dev.now_us()
+        cam.capture()                   # the newest buffered frame, at once
+        assert dev.now_us() - t < 1000
+        assert cam.dropped - before == m - 1, m
+        cam.capture()                   # waits for the next one: nothing more dropped
+        assert cam.dropped - before == m - 1, m
+    assert cam.dropped == dev.stats["frames_dropped"] == 0 + 1 + 2 + 9
+    assert cam.frames == 9
+
+
+def test_a_buffered_frame_is_timed_on_the_grid_and_a_waited_one_by_its_return():
+    p = _camera()
+    cam, dev = p.camera, p.b.dev
+    cam.capture()
+    t0 = cam.last_frame
+    assert abs(t0 - dev.now_us()) < 5       # waited: its own return time
+    dev.charge(1.5 * FRAME_US)
+    cam.capture()                           # buffered: the frame completed one period on
+    assert abs(cam.last_frame - (t0 + cam.period)) < 5
+    assert dev.now_us() - cam.last_frame > 0.4 * FRAME_US
+    cam.capture()
+    assert abs(cam.last_frame - dev.now_us()) < 5 and cam.dropped == 0
+
+
+def test_an_absent_camera_is_a_fault_and_capture_paces_the_loop():
+    p = Parts(camera_fault="absent")
+    assert not p.camera.open()
+    assert p.faults.bits == p.F.CAMERA
+    assert p.faults.text().startswith("camera: RuntimeError Failed to detect")
+    t = p.b.dev.now_us()
+    assert p.camera.capture() is None
+    assert 10000 <= p.b.dev.now_us() - t < 11000
+    assert p.camera.frames == 0
+
+
+def test_a_failing_capture_is_retried_after_30_s_and_clears_its_fault():
+    p = _camera()
+    cam, dev = p.camera, p.b.dev
+    cam.capture()
+    dev.camera_fault = "timeout"
+    assert cam.capture() is None
+    assert p.faults.bits == p.F.CAMERA and "Frame capture has timed out" in p.faults.text()
+    assert cam.last_frame is None
+    t_fail = dev.now_us()
+    dev.camera_fault = None
+    t = dev.now_us()
+    assert cam.capture() is None            # not yet: the loop paced, the camera left alone
+    assert 10000 <= dev.now_us() - t < 11000 and p.faults.bits == p.F.CAMERA
+    dev.wait_until(t_fail + p.b.camera.RETRY_MS * 1000 - 20000)
+    assert cam.capture() is None
+    dev.wait_until(t_fail + p.b.camera.RETRY_MS * 1000 + 1000)
+    assert cam.capture() is not None
+    assert p.faults.bits == 0 and cam.frames == 2
+    assert cam.capture() is not None and cam.dropped == 0
+
+
+# -- microphone ------------------------------------------------------------------------------
+
+
+def test_samples_the_ring_overwrote_before_the_detector_read_them_are_lost_blocks():
+    p = Parts(blocks=4)
+    mic = p.mic
+    mic.start()
+    for _ in range(3):
+        p.block()
+    mic.work()
+    assert mic.dropped == 0 and p.faults.bits == 0 and p.detector.onsets == 0
+    for _ in range(6):                      # the detector fell 6 blocks behind a 4-block ring
+        p.block()
+    mic.work()
+    # unread: 6 blocks; the slot the next callback fills is lost too: 3 of them
+    assert mic.dropped == 3
+    assert p.faults.bits == p.F.AUDIO_OVERRUN and p.faults.text() == "audio: ring overrun"
+    assert mic._next == 9 * 512
+    mic.work()                              # nothing new: nothing to do
+    assert mic.dropped == 3
+
+
+def test_the_microphone_check_counts_lost_blocks_and_faults_silence_and_failed_callbacks():
+    p = Parts(blocks=4)
+    mic, F, dev, ring = p.mic, p.F, p.b.dev, p.ring
+    mic.check()                             # not streaming: nothing to check
+    assert p.faults.bits == 0
+    assert mic.open()
+    mic.start()
+    dev.wait_until(dev.now_us() + 100000)   # blocks come in
+    mic.check()
+    assert p.faults.bits == 0 and mic.dropped == 0
+    mic.check()                             # none since the last check
+    assert p.faults.bits == F.MICROPHONE and p.faults.text() == "microphone: no audio"
+    dev.wait_until(dev.now_us() + 100000)
+    mic.check()
+    assert p.faults.bits == 0
+    dev.charge(5 * ring.block_us)           # no callback runs: the driver loses blocks
+    dev.wait_until(dev.now_us() + 3 * ring.block_us)
+    lost = dev.stats["callbacks_dropped"]
+    assert lost >= 3 and ring.dropped == lost
+    mic.check()
+    assert mic.dropped == lost
+    assert p.faults.bits == F.AUDIO_OVERRUN
+    assert p.faults.text() == "audio: %d blocks lost" % lost
+    dev.wait_until(dev.now_us() + 100000)
+    mic.check()                             # nothing lost since: the fault clears
+    assert p.faults.bits == 0 and mic.dropped == lost
+    ring.callback(bytes(10))                # a block of the wrong length
+    mic.check()
+    assert p.faults.bits == F.MICROPHONE
+    assert p.faults.text() == "microphone: 1 failed callbacks"
+
+
+def test_an_impact_starts_a_window_and_its_result_goes_out_as_a_terrain_message():
+    p = Parts(blocks=8)
+    mic = p.mic
+
+    class Window:                           # a terrain task that is done a block later
+        start, begun, steps = -1, [], 0
+
+        def begin(self, onset):
+            self.begun.append(onset)
+            self.start = onset
+
+        def step(self):
+            self.steps += 1
+            if self.start >= 0 and self.steps > len(self.begun) + 1:
+                self.start = -1
+                return 1000, 2, [0.1, 0.2, 0.7]
+            return None
+    mic.terrain = w = Window()
+    mic.start()
+    p.block(0)
+    mic.work()
+    assert w.begun == [] and w.steps == 1
+    p.block(30000)
+    mic.work()
+    assert len(w.begun) == 1 and w.begun[0] >= 512
+    assert p.idle._busy == p.camera.frames  # the window was worked on in this interval
+    p.block(30000)
+    mic.work()
+    (t,) = p.messages("terrain")
+    assert t.label_index == 2 and [round(x, 3) for x in t.probs] == [0.1, 0.2, 0.7]
+    mic.give_up()
+    assert w.start == -1
+
+
+# -- idle ------------------------------------------------------------------------------------
+
+
+def test_a_collection_fits_only_before_the_next_frame_and_the_block_after_next():
+    p = Parts(blocks=8)
+    idle, dev = p.idle, p.b.dev
+    now = dev.now_us() + 100000
+    assert idle.fits(now + 1000 + idle._gc_us, now)         # no audio: the frame alone
+    assert not idle.fits(now + 999 + idle._gc_us, now)
+    idle._gc_us = 5000
+    assert idle.fits(now + 6000, now) and not idle.fits(now + 5999, now)
+    idle.mark()
+    assert not idle.fits(now + 6000, now)                   # a status in this interval
+    p.camera.frames += 1
+    assert idle.fits(now + 6000, now)
+    assert p.mic.open()
+    assert not idle.fits(now + 6000, now) or p.ring.written > 0
+    p.block()
+    n = p.ring.written
+    arrival = p.ring.arrival(n - 1)
+    end = arrival + 2 * p.ring.block_us                     # the block after next
+    assert idle.fits(end + 6000, end - 6001)
+    assert not idle.fits(end + 6000, end - 6000)
+
+
+def test_the_idle_step_sleeps_to_the_guard_before_the_next_frame_and_collects_once():
+    p = _camera()
+    idle, cam, dev = p.idle, p.camera, p.b.dev
+    cam.capture()
+    t_frame = cam.last_frame
+    idle.t_gc = t_gc = dev.now_us()                         # collected just now
+    idle.idle()
+    assert dev.now_us() == pytest.approx(t_frame + cam.period - p.b.idle.GUARD_US, abs=1000)
+    assert idle.t_gc == t_gc
+    cam.capture()
+    idle.t_gc = dev.now_us() - 1000000                      # a second ago: collect now
+    t = dev.now_us()
+    idle.idle()
+    assert idle.t_gc > t and idle.heap_free > 0
+    assert dev.now_us() < cam.last_frame + cam.period - p.b.idle.GUARD_US + 1000
+    assert math.isfinite(idle._gc_us) and idle._gc_us >= 0
