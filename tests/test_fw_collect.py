@@ -44,7 +44,8 @@ def test_full_frames_are_lossless_and_audio_streams_gapless(profile):
 def test_half_frames_and_clip_on_request():
     P = boardlib.load("protocol", flash=str(REPO / "board"), device=runtime.Device("4.4"))
     cfg = {"mode": "collect", "collect": {"frame": "half"}}
-    rx = [(2_000_000, P.encode(P.REQUEST, 0, 0, bytes([P.REQ_AUDIO_CLIP])))]
+    from tools.pawlink.protocol import encode
+    rx = [(2_000_000, encode(P.REQUEST, 0, 0, bytes([P.REQ_AUDIO_CLIP])))]
     result, rec, _ = emulate.run("4.4", seconds=2.5, stimulus="virtual:walk,seed=6", config=cfg,
                                  rx=rx)
     walk = make(seed=6)

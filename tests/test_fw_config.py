@@ -158,4 +158,3 @@ def test_faults_keep_bits_and_newest_text_first():
     assert len(f.text(20)) == 20
     f.clear(F.CAMERA)
     assert f.bits == F.CONFIG and f.text() == "config.json: not valid JSON"
-    assert F.names(F.CONFIG | F.TERRAIN_MODEL) == ["config", "terrain_model"]

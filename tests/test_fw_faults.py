@@ -5,6 +5,7 @@ import os
 import pytest
 
 from host_emulator import boardlib, runtime
+from tools.pawlink.protocol import FAULT_BITS, fault_names
 
 BOARD = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "board")
 
@@ -15,14 +16,16 @@ def F():
 
 
 def test_the_bits_and_names_are_the_documented_ones(F):
-    assert [(b, n) for b, n in F.NAMES] == [
+    """The host names a bit by its constant in board/lib/faults.py (no table on the board)."""
+    assert list(FAULT_BITS) == [
         (0x001, "config"), (0x002, "force_model"), (0x004, "terrain_model"), (0x008, "camera"),
         (0x010, "microphone"), (0x020, "loop"), (0x040, "audio_overrun"), (0x080, "heap"),
         (0x100, "firmware"), (0x200, "watchdog")]
     assert (F.CONFIG, F.FORCE_MODEL, F.TERRAIN_MODEL, F.CAMERA, F.MICROPHONE, F.LOOP,
             F.AUDIO_OVERRUN, F.HEAP, F.FIRMWARE, F.WATCHDOG) == tuple(1 << i for i in range(10))
-    assert F.names(0) == [] and F.names(0x3FF) == [n for _, n in F.NAMES]
-    assert F.names(F.HEAP | F.CONFIG | 0x400) == ["config", "heap"]
+    assert fault_names(0) == [] and fault_names(0x3FF) == [n for _, n in FAULT_BITS]
+    assert fault_names(F.HEAP | F.CONFIG | 0x400) == ["config", "heap"]
+    assert not hasattr(F, "NAMES") and not hasattr(F, "names")     # host-only: off the board
 
 
 def test_the_newest_text_comes_first_and_the_same_text_again_changes_nothing(F):

@@ -247,9 +247,10 @@ def test_exception_in_the_loop_is_counted_and_the_loop_goes_on(tmp_path):
 
 
 def test_hello_and_status_on_request():
+    from tools.pawlink.protocol import encode
     P = _protocol()
-    req = [(2_000_000, P.encode(P.REQUEST, 0, 0, bytes([P.REQ_HELLO]))),
-           (2_500_000, P.encode(P.REQUEST, 1, 0, bytes([P.REQ_STATUS])))]
+    req = [(2_000_000, encode(P.REQUEST, 0, 0, bytes([P.REQ_HELLO]))),
+           (2_500_000, encode(P.REQUEST, 1, 0, bytes([P.REQ_STATUS])))]
     result, rec, _ = emulate.run("4.4", seconds=3, rx=req)
     hellos = rec.of("hello")
     # the hello answers the hello request (within a pass or two), and the status request

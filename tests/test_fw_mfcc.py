@@ -57,15 +57,25 @@ def test_mfcc_matches_librosa(profile, kind):
     assert rel.max() <= 1e-3, (kind, rel)
 
 
-def test_mel_bank_is_librosa_htk_bank_compacted():
-    mfcc = _board("mfcc", "4.4")
+@pytest.mark.parametrize("profile", ["4.4", "5.0"])
+def test_the_mel_blocks_are_librosas_htk_bank(profile):
+    """The blocks the firmware projects on (4 stacked frames: 10 blocks, 680 weights of which
+    under a third are zeros), put back in place, are librosa's bank times the scale."""
+    mfcc = _board("mfcc", profile)
     dense = np.zeros((20, 257))
-    for m, (first, weights) in enumerate(mfcc.mel_bank(16000, 512, 20, 0, 8000)):
-        dense[m, first:first + len(weights)] = weights
+    m = 0
+    blocks = mfcc.mel_blocks(16000, 512, 20, 0, 8000, mfcc.BLOCK_COST_MACS // 4, 0.25)
+    assert (len(blocks), sum(mat.size for _, _, mat in blocks)) == (10, 680)
+    for lo, hi, mat in blocks:
+        mat = np.array(mat.tolist())
+        dense[m:m + len(mat), lo:hi] = mat
+        m += len(mat)
     want = librosa.filters.mel(sr=16000, n_fft=512, n_mels=20, fmin=0, fmax=8000, htk=True,
                                norm=None)
-    assert np.max(np.abs(dense - want)) < 1e-6
-    assert np.count_nonzero(dense) < 0.1 * dense.size       # compact: ~2 weights per bin
+    assert m == 20
+    assert np.max(np.abs(4 * dense - want)) < 1e-6
+    assert np.count_nonzero(want) >= 2 / 3 * 680
+    assert not hasattr(mfcc, "mel_bank")        # host-only tables are not on the board
 
 
 @pytest.mark.parametrize("profile", list(PROFILES))

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from host_emulator import boardlib, runtime
 from tools.pawlink.decoder import Decoder, decode_bytes
-from tools.pawlink.protocol import BOARD_DIR, P
+from tools.pawlink.protocol import BOARD_DIR, P, encode
 from host_emulator.profiles import NAMES as PROFILES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -184,7 +184,7 @@ def test_status_rejects_unknown_field_and_truncates_text():
 
 
 def test_requests_are_read_through_garbage_and_bad_crc():
-    good = [P.encode(P.REQUEST, i, 0, bytes([code]))
+    good = [encode(P.REQUEST, i, 0, bytes([code]))
             for i, code in enumerate((P.REQ_HELLO, P.REQ_AUDIO_CLIP, P.REQ_STATUS))]
     bad = bytearray(good[0])
     bad[-1] ^= 0xFF
@@ -294,15 +294,15 @@ def test_byte_by_byte_feeding_equals_whole_stream():
 def test_sequence_gaps_and_restart_are_counted():
     stream, bounds = _stream(20, 4)
     cut = stream[:bounds[5][0]] + stream[bounds[8][0]:]        # drop seq 5, 6, 7
-    restart = P.encode(P.HELLO, 0, 0, b"\x031.0\x034.4\x00\x00")
-    force = P.encode(P.FORCE, 1, 10, struct.pack("<3f", 0, 0, 0))
+    restart = encode(P.HELLO, 0, 0, b"\x031.0\x034.4\x00\x00")
+    force = encode(P.FORCE, 1, 10, struct.pack("<3f", 0, 0, 0))
     msgs, stats = decode_bytes(cut + restart + force)
     assert (stats.seq_gaps, stats.lost, stats.restarts) == (1, 3, 1)
     assert msgs[-1].session == 1 and msgs[-1].t_device_us == 10
 
 
 def test_other_protocol_version_is_flagged_not_parsed():
-    frame = bytearray(P.encode(P.FORCE, 0, 0, b"\x00" * 12))
+    frame = bytearray(encode(P.FORCE, 0, 0, b"\x00" * 12))
     frame[2] = P.VERSION + 1
     frame[-4:] = struct.pack("<I", __import__("zlib").crc32(bytes(frame[2:-4])))
     (msg,), stats = decode_bytes(bytes(frame))

@@ -18,7 +18,7 @@ import pytest
 from host_emulator import boardlib, runtime
 from host_emulator.profiles import NAMES as PROFILES
 from tools.pawlink.decoder import Decoder, decode_bytes
-from tools.pawlink.protocol import BOARD_DIR, P
+from tools.pawlink.protocol import BOARD_DIR, REQUEST_NAMES, P, encode
 
 ROOT = Path(__file__).resolve().parents[1]
 MICROPYTHON = ROOT / ".venv" / "bin" / "micropython"
@@ -287,7 +287,7 @@ def test_the_decoder_keeps_the_last_hello_and_names_the_last_malformed_frame():
 
 def test_request_codes_and_default_labels_are_the_specs():
     assert (P.REQ_HELLO, P.REQ_STATUS, P.REQ_AUDIO_CLIP) == (1, 2, 4)
-    assert P.REQUEST_NAMES == {1: "hello", 2: "status", 4: "audio_clip"}
+    assert REQUEST_NAMES == {1: "hello", 2: "status", 4: "audio_clip"}
     for code in (1, 4):
         frame = _frame(0x10, bytes([code]), seq=0x0102)
         assert 0x03 not in frame
@@ -307,9 +307,10 @@ def test_hello_strings_stop_at_64_bytes_and_hashes_at_32():
 
 
 def test_encode_refuses_a_payload_over_4096_bytes():
-    assert len(P.encode(P.FRAME, 0, 0, bytes(4096))) == 4096 + 16
-    with pytest.raises(ValueError, match="^payload of 4097 bytes exceeds MAX_PAYLOAD 4096$"):
-        P.encode(P.FRAME, 0, 0, bytes(4097))
+    assert len(encode(P.FRAME, 0, 0, bytes(4096))) == 4096 + 16
+    with pytest.raises(ValueError,
+                       match="^pawlink.encode: payload of 4097 bytes exceeds MAX_PAYLOAD 4096$"):
+        encode(P.FRAME, 0, 0, bytes(4097))
 
 
 def test_a_frame_cut_off_at_the_end_of_a_file_is_counted_truncated_byte_for_byte():

@@ -9,6 +9,9 @@ A fault stays set until the condition that raised it clears it (``clear``); the 
 most recent fault comes first, so the 60-character status field shows what changed last. A
 bit may carry several texts under their own keys (the LOOP fault: one per failing task); the
 bit is set while any of them is.
+
+Each bit is a constant named for what failed; the host names a bit by its constant's name in
+lower case (``tools/pawlink/protocol.py``, ``fault_names``), so no table of names is on the board.
 """
 try:
     from micropython import const
@@ -26,24 +29,6 @@ AUDIO_OVERRUN = const(0x040)    # audio lost: a callback missed or the ring over
 HEAP = const(0x080)             # free heap below the low-water mark
 FIRMWARE = const(0x100)         # OpenMV release not among the supported ones (backend.RELEASES)
 WATCHDOG = const(0x200)         # the board restarted after its watchdog ran out (or no WDT)
-
-NAMES = (
-    (CONFIG, "config"),
-    (FORCE_MODEL, "force_model"),
-    (TERRAIN_MODEL, "terrain_model"),
-    (CAMERA, "camera"),
-    (MICROPHONE, "microphone"),
-    (LOOP, "loop"),
-    (AUDIO_OVERRUN, "audio_overrun"),
-    (HEAP, "heap"),
-    (FIRMWARE, "firmware"),
-    (WATCHDOG, "watchdog"),
-)
-
-
-def names(bits):
-    """Names of the bits set in ``bits`` (host side decoding and tests)."""
-    return [name for bit, name in NAMES if bits & bit]
 
 
 class Faults:

@@ -115,24 +115,6 @@ def _extent(sample_rate, n_fft, n_mels, edge):
     return firsts, offsets
 
 
-def mel_layout(sample_rate, n_fft, n_mels, fmin, fmax):
-    """Compact HTK mel bank as three buffers: ``(firsts, offsets, weights)``.
-
-    Band ``m`` weighs bins ``firsts[m]...`` with ``weights[offsets[m]:offsets[m + 1]]``, its
-    non-zero weights only (about 2 per bin); ``firsts``/``offsets`` are ``array('H')`` and
-    ``weights`` one float ndarray filled element by element. No list of floats is built, so
-    the tables leave no small objects scattered over the heap.
-    """
-    edge = _edges(n_mels, fmin, fmax)
-    firsts, offsets = _extent(sample_rate, n_fft, n_mels, edge)
-    weights = np.zeros(max(1, offsets[n_mels]))
-    for m in range(n_mels):
-        if offsets[m + 1] > offsets[m]:
-            _band(edge(m), edge(m + 1), edge(m + 2), sample_rate, n_fft, firsts[m], weights,
-                  offsets[m])
-    return firsts, offsets, weights
-
-
 # cost of one more block, in multiply-accumulates of all the stacked frames: a dot call's fixed
 # part and its loop step, ~5,000 instructions on the Cortex-M7 instrument, at ~27 per
 # multiply-accumulate; per frame it is BLOCK_COST_MACS / n_frames
@@ -144,8 +126,8 @@ def mel_blocks(sample_rate, n_fft, n_mels, fmin, fmax, cost=BLOCK_COST_MACS, sca
     the matrix holding its bands' weights over bins ``lo..hi-1`` (zeros elsewhere), so that
     ``np.dot(matrix, power[lo:hi])`` gives those bands' energies. The grouping minimises
     multiply-accumulates (of one frame) plus ``cost`` per block (dynamic programming over the
-    bands); the weights are the ones ``mel_layout`` gives (times ``scale``), written straight
-    into the blocks."""
+    bands); each band's positive weights (times ``scale``) are written straight into its block,
+    so no per-band table is made."""
     edge = _edges(n_mels, fmin, fmax)
     firsts, offsets = _extent(sample_rate, n_fft, n_mels, edge)
     best = [0] * (n_mels + 1)   # best[i]: cost of bands 0..i-1
@@ -178,12 +160,6 @@ def mel_blocks(sample_rate, n_fft, n_mels, fmin, fmax, cost=BLOCK_COST_MACS, sca
                       mat[m - a], firsts[m] - lo, scale)
         blocks.append((lo, hi, mat))
     return blocks
-
-
-def mel_bank(sample_rate, n_fft, n_mels, fmin, fmax):
-    """The same bank per band: a list of (first bin, weights), for reading and host tools."""
-    firsts, offsets, weights = mel_layout(sample_rate, n_fft, n_mels, fmin, fmax)
-    return [(firsts[m], weights[offsets[m]:offsets[m + 1]]) for m in range(n_mels)]
 
 
 def dct_matrix(n_mfcc, n_mels):

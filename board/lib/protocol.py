@@ -3,6 +3,8 @@
 The one source of truth for both ends: the firmware packs with these layouts (``link.py``)
 and the host client imports this very file under CPython (``tools/pawlink/protocol.py``; the
 pawlink wheel carries it as ``pawlink/_wire.py``) and unpacks with the same format strings.
+Only what the firmware uses is here: the host's encoder, the type and request names (the
+constants' own names) live in ``tools/pawlink/protocol.py``, so they cost the board no heap.
 
 Frame, little-endian::
 
@@ -45,22 +47,11 @@ AUDIO_CLIP = const(0x06)
 # Host -> device.
 REQUEST = const(0x10)
 
-TYPE_NAMES = {
-    HELLO: "hello",
-    FORCE: "force",
-    TERRAIN: "terrain",
-    STATUS: "status",
-    FRAME: "frame",
-    AUDIO_CLIP: "audio_clip",
-    REQUEST: "request",
-}
-
 # Request codes (REQUEST payload). No 3: a 0x03 byte from the host is Ctrl-C to the board
 # while main.py runs (usbd_cdc_receive raises KeyboardInterrupt), so hosts never send one.
 REQ_HELLO = const(1)
 REQ_STATUS = const(2)
 REQ_AUDIO_CLIP = const(4)
-REQUEST_NAMES = {REQ_HELLO: "hello", REQ_STATUS: "status", REQ_AUDIO_CLIP: "audio_clip"}
 REQUEST_FMT = "<B"
 
 # FORCE: force in N in the paw frame.
@@ -105,16 +96,3 @@ def seal(buf, crc_view, mtype, seq, t_lo, t_hi, n):
     end = HEADER_SIZE + n
     struct.pack_into(CRC_FMT, buf, end, binascii.crc32(crc_view))
     return end + CRC_SIZE
-
-
-def encode(mtype, seq, t_us, payload):
-    """One whole frame as bytes (allocates: for the host and for tests)."""
-    n = len(payload)
-    if n > MAX_PAYLOAD:
-        raise ValueError("payload of %d bytes exceeds MAX_PAYLOAD %d" % (n, MAX_PAYLOAD))
-    buf = bytearray(n + OVERHEAD)
-    buf[HEADER_SIZE:HEADER_SIZE + n] = payload
-    t_us &= 0xFFFFFFFF
-    seal(buf, memoryview(buf)[2:HEADER_SIZE + n], mtype, seq & 0xFFFF, t_us & 0xFFFF,
-         t_us >> 16, n)
-    return bytes(buf)

@@ -31,7 +31,7 @@ import serial
 
 from .clock import ClockMap
 from .decoder import Decoder
-from .protocol import P
+from .protocol import P, encode
 
 
 #: USB baud pawlink sets by default. USB CDC ignores the rate, except that OpenMV gives some rates
@@ -109,7 +109,7 @@ class Connection:
         if code == 3:
             raise ValueError("request code 3 would be Ctrl-C to the board")
         for _ in range(64):
-            frame = P.encode(P.REQUEST, self._seq, 0, bytes([code]))
+            frame = encode(P.REQUEST, self._seq, 0, bytes([code]))
             self._seq = (self._seq + 1) & 0xFFFF
             if 3 not in frame:
                 break

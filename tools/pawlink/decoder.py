@@ -18,7 +18,7 @@ session: device time starts again). Device times (32 bits on the wire) are unwra
 import struct
 import zlib
 
-from .protocol import P, fault_namer
+from .protocol import REQUEST_NAMES, P, fault_names
 
 _HEADER = struct.Struct(P.HEADER_FMT)
 _CRC = struct.Struct(P.CRC_FMT)
@@ -28,18 +28,22 @@ _STATUS = struct.Struct(P.STATUS_FMT)
 _FRAME = struct.Struct(P.FRAME_FMT)
 _AUDIO = struct.Struct(P.AUDIO_FMT)
 _PROB = struct.Struct(P.PROB_FMT)
-_KNOWN_TYPES = frozenset(P.TYPE_NAMES)
-# Payload lengths each type can have in this version: a corrupted length field is caught in the
-# header instead of holding the scan until up to 4 kB have arrived.
+# Payload lengths each kind can have in this version: a corrupted length field is caught in the
+# header instead of holding the scan until up to 4 kB have arrived. The kinds the decoder knows
+# are this table's; a kind's type code is the wire constant of its name (``"audio_clip"``:
+# ``AUDIO_CLIP``) and ``_parse_<kind>`` reads its payload.
 _LENGTHS = {
-    P.HELLO: (4, P.MAX_PAYLOAD),
-    P.FORCE: (_FORCE.size, _FORCE.size),
-    P.TERRAIN: (_TERRAIN.size, _TERRAIN.size + 4 * 255),
-    P.STATUS: (_STATUS.size + 1, _STATUS.size + 1 + 255),
-    P.FRAME: (_FRAME.size + 1, _FRAME.size + P.CHUNK_MAX),
-    P.AUDIO_CLIP: (_AUDIO.size + 1, _AUDIO.size + P.CHUNK_MAX),
-    P.REQUEST: (1, 1),
+    "hello": (4, P.MAX_PAYLOAD),
+    "force": (_FORCE.size, _FORCE.size),
+    "terrain": (_TERRAIN.size, _TERRAIN.size + 4 * 255),
+    "status": (_STATUS.size + 1, _STATUS.size + 1 + 255),
+    "frame": (_FRAME.size + 1, _FRAME.size + P.CHUNK_MAX),
+    "audio_clip": (_AUDIO.size + 1, _AUDIO.size + P.CHUNK_MAX),
+    "request": (1, 1),
 }
+#: type code -> message kind, for every kind the decoder reads
+KINDS = {getattr(P, kind.upper()): kind for kind in _LENGTHS}
+_RANGES = {code: _LENGTHS[kind] for code, kind in KINDS.items()}
 
 
 class MalformedPayload(ValueError):
@@ -102,7 +106,6 @@ class Decoder:
     def __init__(self):
         self.stats = Stats()
         self.labels = list(P.TERRAIN_LABELS)
-        self._fault_names = fault_namer()
         self.hello = None
         self.session = 0
         self.last_error = None
@@ -138,9 +141,9 @@ class Decoder:
                     pos = n
                 break
             _, _, version, mtype, seq, t_lo, t_hi, length = _HEADER.unpack_from(buf, pos)
-            if mtype not in _KNOWN_TYPES or length > P.MAX_PAYLOAD or (
+            if mtype not in _RANGES or length > P.MAX_PAYLOAD or (
                     version == P.VERSION
-                    and not _LENGTHS[mtype][0] <= length <= _LENGTHS[mtype][1]):
+                    and not _RANGES[mtype][0] <= length <= _RANGES[mtype][1]):
                 self.stats.header_errors += 1
                 self.stats.skipped_bytes += 1
                 pos += 1
@@ -169,7 +172,7 @@ class Decoder:
     # -- internals --------------------------------------------------------------------------
 
     def _message(self, version, mtype, seq, t_us, payload):
-        kind = P.TYPE_NAMES[mtype]
+        kind = KINDS[mtype]
         if version != P.VERSION:
             self.stats.version_mismatch += 1
             self.other_version = version
@@ -229,7 +232,7 @@ class Decoder:
         text, end = _str8(payload, _STATUS.size)
         _exact(payload, end, "status")
         fields["fault_text"] = text
-        fields["fault_names"] = self._fault_names(fields["faults"])
+        fields["fault_names"] = fault_names(fields["faults"])
         return fields
 
     def _parse_hello(self, payload):
@@ -261,7 +264,7 @@ class Decoder:
 
     def _parse_request(self, payload):
         _exact(payload, 1, "request")
-        return {"code": payload[0], "request": P.REQUEST_NAMES.get(payload[0], "unknown")}
+        return {"code": payload[0], "request": REQUEST_NAMES.get(payload[0], "unknown")}
 
     def _parse_frame(self, payload):
         index, width, height, offset = _FRAME.unpack_from(payload, 0)

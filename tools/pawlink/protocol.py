@@ -5,6 +5,11 @@ truth"); they import under CPython through their ``const`` fallback, so nothing 
 emulator is involved. An installed pawlink carries them as ``pawlink/_wire.py`` and
 ``pawlink/_faults.py`` (the wheel's ``force-include`` in ``tools/pawlink/pyproject.toml``); in
 the repository they are loaded from ``board/lib`` by path.
+
+What only the host needs is derived here from those files rather than kept on the board (it
+would cost the device heap) or written down a second time: ``encode`` frames with the
+firmware's own ``seal``; a request's name is its ``REQ_*`` constant's, a fault bit's its
+constant's in ``faults.py``, in lower case (message kinds: ``decoder.KINDS``, the same rule).
 """
 import importlib
 import importlib.util
@@ -45,6 +50,33 @@ P = _board_module("protocol", "_wire")
 _faults = _board_module("faults", "_faults")
 
 
-def fault_namer():
-    """``bits -> [names]`` from ``board/lib/faults.py`` (the firmware owns the fault bits)."""
-    return _faults.names
+def encode(mtype, seq, t_us, payload):
+    """One whole frame as bytes, sealed by the firmware's ``protocol.seal`` (host and tests)."""
+    n = len(payload)
+    if n > P.MAX_PAYLOAD:
+        raise ValueError("pawlink.encode: payload of %d bytes exceeds MAX_PAYLOAD %d"
+                         % (n, P.MAX_PAYLOAD))
+    buf = bytearray(n + P.OVERHEAD)
+    buf[P.HEADER_SIZE:P.HEADER_SIZE + n] = payload
+    t_us &= 0xFFFFFFFF
+    P.seal(buf, memoryview(buf)[2:P.HEADER_SIZE + n], mtype, seq & 0xFFFF, t_us & 0xFFFF,
+           t_us >> 16, n)
+    return bytes(buf)
+
+
+def _named(module, prefix=""):
+    """``(value, name)`` of ``module``'s upper-case int constants starting with ``prefix``, the
+    name lower-cased without the prefix, in value order."""
+    return sorted((value, name[len(prefix):].lower()) for name, value in vars(module).items()
+                  if name.startswith(prefix) and name.isupper() and type(value) is int)
+
+
+#: request code -> name ("hello", "status", "audio_clip"): the ``REQ_*`` constants
+REQUEST_NAMES = dict(_named(P, "REQ_"))
+#: ``(bit, name)`` of every fault bit of ``board/lib/faults.py``, lowest bit first
+FAULT_BITS = tuple(_named(_faults))
+
+
+def fault_names(bits):
+    """Names of the fault bits set in ``bits``, lowest bit first (unknown bits are left out)."""
+    return [name for bit, name in FAULT_BITS if bits & bit]
