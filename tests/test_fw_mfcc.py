@@ -185,8 +185,9 @@ def test_window_device_time_is_pinned(profile):
     assert window_device_ms(profile, "pessimistic") <= 1.8 * WINDOW_CENTRAL_MS[profile]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13's target, not reached: 2.15 / 2.23 ms central "
-                   "(2 FFTs alone are 1.03 ms; docs/device_time.md)")
+@pytest.mark.xfail(strict=True, reason="issue 13's target, not reached: 2.14 / 2.22 ms central; "
+                   "2 FFTs are 1.03 ms, the rest at its per-element floor (docs/device_time.md, "
+                   "'Where the rest of the window goes')")
 @pytest.mark.parametrize("profile", ["4.4", "5.0"])
 def test_window_within_2_ms_central(profile):
     assert window_device_ms(profile, "central") <= 2.0
