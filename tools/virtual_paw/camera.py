@@ -166,14 +166,16 @@ class Camera:
     def _light_pattern(self, xy, rad):
         """``self._lit`` (H, W) float32, returned: the light that the dots at ``xy`` (n, 2)
         with radii ``rad`` let through, before exposure and noise (steps 3-5 above)."""
-        s = np.round((np.clip(xy, self._lo, self._hi) + PAD) * SUBPIXEL).astype(np.intp)
-        base, frac = np.divmod(s, SUBPIXEL)
-        ri = np.clip(np.round((rad - R_MIN) / R_STEP).astype(np.intp), 0,
-                     len(self._sprites) - 1)
+        # np.clip and np.round as the ufuncs they end in (minimum of maximum, rint): the same
+        # numbers without numpy's Python wrappers (host speed only, as is all that follows)
+        s = np.rint((np.minimum(np.maximum(xy, self._lo), self._hi) + PAD) * SUBPIXEL)
+        base, frac = np.divmod(s.astype(np.intp), SUBPIXEL)
+        ri = np.rint((rad - R_MIN) / R_STEP).astype(np.intp)
+        ri = np.minimum(np.maximum(ri, 0), len(self._sprites) - 1)
         # only the patch window where this frame's sprites are not zero (zeros add nothing to
-        # the sums, so the image is the same; host speed only), gathered from a flat bank
-        bank, kidx = self._bank(int(self._support[ri].max()))
-        cover = np.take(bank, (ri * SUBPIXEL + frac[:, 1]) * SUBPIXEL + frac[:, 0], axis=0)
+        # the sums, so the image is the same), gathered from a flat bank
+        bank, kidx = self._bank(int(np.maximum.reduce(self._support[ri])))
+        cover = bank.take((ri * SUBPIXEL + frac[:, 1]) * SUBPIXEL + frac[:, 0], axis=0)
         cover *= self.ink[:, None]
         idx = (base[:, 1] * (WIDTH + 2 * PAD) + base[:, 0])[:, None] + kidx
         ink = np.bincount(idx.ravel(), cover.ravel(), (HEIGHT + 2 * PAD) * (WIDTH + 2 * PAD))

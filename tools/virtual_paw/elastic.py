@@ -62,12 +62,15 @@ def shear_level(fx, fy, stiffness=1.0):
 
 def deform(points, fx, fy, fz, roll, pitch, stiffness=1.0):
     """Displacement (n, 2) and dot scale (n,) of rest ``points`` (n, 2) under the contact."""
-    cx, cy = contact_centre(roll, pitch)
-    d = points - np.array([cx, cy], dtype=points.dtype)
+    # contact_centre, contact_radius, normal_level and shear_level written out (the same
+    # operations: one frame calls no Python function but einsum's; host speed only)
+    d = points - np.array([R_X * np.sin(np.radians(pitch)), R_Y * np.sin(np.radians(roll))],
+                          dtype=points.dtype)
     r2 = np.einsum("ij,ij->i", d, d)
     decay = np.exp(-np.sqrt(r2) / DECAY)
-    a = contact_radius(fz, stiffness)
-    level_n = normal_level(fz, stiffness)
+    fz = max(fz, 0.0)
+    a = max(A_MIN, A0 * (fz / (stiffness * F_REF)) ** (1.0 / 3.0))
+    level_n = float(np.tanh((fz / (stiffness * F_N)) ** (2.0 / 3.0)))
     u = d * (U_N * level_n * 2.0 * a * decay / (r2 + a * a))[:, None]
     scale = 1.0 + S_N * level_n * np.exp(-r2 / (2.0 * (1.3 * a) ** 2))
     q = np.hypot(fx, fy)
@@ -75,7 +78,7 @@ def deform(points, fx, fy, fz, roll, pitch, stiffness=1.0):
         qhat = np.array([fx / q, fy / q], dtype=points.dtype)
         a_t = a + 8.0
         rho2 = r2 + a_t * a_t
-        amp = U_T * shear_level(fx, fy, stiffness) * 2.0 * A_REF / (a + A_REF)
+        amp = U_T * float(np.tanh(q / (stiffness * Q_S))) * 2.0 * A_REF / (a + A_REF)
         w = amp * a_t / np.sqrt(rho2) * decay
         u += w[:, None] * (qhat + d * ((d @ qhat) / rho2)[:, None])
     return u, scale

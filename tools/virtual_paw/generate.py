@@ -14,6 +14,7 @@ from tools.dataset import TERRAINS, DatasetWriter
 from tools.virtual_paw import microphone
 from tools.virtual_paw.camera import Camera
 from tools.virtual_paw.gait import dataset_poses
+from tools.virtual_paw.seeding import Streams
 
 DEFAULT_FRAMES = 18000
 DEFAULT_CLIPS_PER_CLASS = 47
@@ -36,8 +37,9 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
     with DatasetWriter(out, extra, force=force) as writer:
         bar = tqdm(total=len(t_us) + clips_per_class * len(TERRAINS), desc="virtual paw dataset",
                    unit="item", disable=not progress)
+        streams = Streams((int(seed), 1))      # default_rng([seed, 1, i]), cheaply
         for i in range(len(t_us)):
-            img = camera.render(*poses[i], rng=np.random.default_rng([int(seed), 1, i]))
+            img = camera.render(*poses[i], rng=streams.at(i))
             writer.add_frame(int(t_us[i]), img, *poses[i])
             bar.update()
         for k in range(clips_per_class):

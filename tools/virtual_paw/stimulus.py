@@ -12,6 +12,7 @@ import numpy as np
 from tools.virtual_paw.camera import Camera
 from tools.virtual_paw.gait import FRAME_US, POSE, Gait
 from tools.virtual_paw.microphone import SAMPLE_RATE, Stream
+from tools.virtual_paw.seeding import Streams
 
 BLOCK = 64                  # frames whose poses and truth are computed together
 
@@ -29,6 +30,7 @@ class Stimulus:
         self.gait = Gait(self.seed, terrain)
         self.microphone = Stream(self.seed, self._events, gain=self.camera.unit.mic_gain)
         self._first, self._t, self._rows = 0, [], []
+        self._streams = Streams((self.seed, 1))
 
     def _events(self, until_sample):
         return [(_us_to_sample(t), terrain, strength) for t, terrain, strength in
@@ -72,7 +74,8 @@ class Stimulus:
     def frame(self, index, t_us):
         """Camera frame (160, 240) uint8 completed at device time ``t_us``."""
         pose = self._row(index, t_us)[0]
-        return self.camera.render(*pose, rng=np.random.default_rng([self.seed, 1, int(index)]))
+        # the frame's own stream, default_rng([seed, 1, index]), without building one
+        return self.camera.render(*pose, rng=self._streams.at(index))
 
     def audio(self, start_sample, n):
         """Microphone samples ``start_sample .. + n`` as int16 (n,)."""
