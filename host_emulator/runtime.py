@@ -49,7 +49,8 @@ Contract used by the module shims (keep it stable):
   :class:`HostSource`, which runs those untraced (``.source`` is the object given).
 - ``dev.untraced(fn, *args)`` -> ``fn(*args)`` with the line tracer suspended: for host-only
   work inside a shim that makes many Python calls (each costs the host a tracer call
-  otherwise); device time is the same either way (:meth:`Clock.untraced`).
+  otherwise); device time is the same either way (:meth:`Clock.untraced`). ``@host_work``
+  on a shim function does the same for every call of it.
 - ``dev.serial`` -> :class:`SerialPort`, the USB CDC / UART byte stream (``queue`` with a
   timeout, ``write`` as stdout does, ``emit`` without flow control, ``take``, ``available``;
   host-side ``feed``; ``link`` for a flow-controlled host such as the pty).
@@ -65,6 +66,7 @@ Time limit: ``Device(seconds=S)`` raises :class:`TimeLimit` (a BaseException, so
 ``except Exception`` does not swallow it) from the first charge, line or wait that passes S.
 """
 
+import functools
 import heapq
 import sys
 import weakref
@@ -79,7 +81,7 @@ from host_emulator.serial_port import SerialPort
 
 __all__ = ["COST_SETS", "Clock", "CostModel", "Device", "EmulatorMemoryError",
            "FrameBufferModel", "HardFault", "HeapModel", "HostSource", "Reset", "SerialPort",
-           "TimeLimit", "cost_data", "device", "gc_pool_bytes", "set_device"]
+           "TimeLimit", "cost_data", "device", "gc_pool_bytes", "host_work", "set_device"]
 
 _gettrace = sys.gettrace
 
@@ -260,6 +262,20 @@ def _device_slow():
     elif _current.tracer is not None:
         _current._rearm()
     return _current
+
+
+def host_work(fn):
+    """Decorator for a shim function whose body is host-only work (no board code runs in it):
+    called while the line tracer runs, it runs untraced (:meth:`Clock.untraced`), so its
+    Python code goes at CPython's untraced speed (3x faster or more); device time is the same.
+    Worth it where the body makes more than a few Python calls."""
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        dev = _current
+        if dev is None or dev.tracer is None:
+            return fn(*args, **kwargs)
+        return dev.untraced(lambda: fn(*args, **kwargs))
+    return call
 
 
 def set_device(dev):

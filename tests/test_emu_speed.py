@@ -292,3 +292,24 @@ def test_struct_formats_checked_once_still_reject_cpython_only_typecodes(tmp_pat
             with pytest.raises(ValueError, match="bad typecode"):
                 struct.calcsize(fmt)
     assert "<H" in mp_subset._STRUCT_CHECKED and "<?" not in mp_subset._STRUCT_CHECKED
+
+
+def test_a_host_work_function_runs_untraced_under_the_tracer_and_traced_outside(tmp_path):
+    from host_emulator import boardlib
+
+    @runtime.host_work
+    def shim(x, fail=False):
+        """doc"""
+        if fail:
+            raise ValueError("bad %d" % x)
+        return x + 1, sys.gettrace()
+
+    dev = runtime.Device("4.4")
+    runtime.set_device(dev)
+    assert shim.__doc__ == "doc" and shim(1)[0] == 2          # no tracer: a plain call
+    board = boardlib.Board(str(tmp_path), dev)
+    with boardlib.accounting(dev, board) as tracer:
+        assert shim(2) == (3, None)
+        with pytest.raises(ValueError, match="bad 3"):
+            shim(3, fail=True)
+        assert sys.gettrace() is tracer.trace and dev._untraced == 0
