@@ -61,6 +61,12 @@ SELECT = {
     # the MicroPython-vs-CPython MFCC check is mfcc.py's, not the configuration's
     "board/lib/paw_config.py": "-k 'not mfcc'",
     "board/lib/loader.py": "-k 'app_parts or missing_force or corrupt_force'",
+    # each part's own tests of test_fw_app_parts.py (and the microphone's by release)
+    "board/lib/camera.py": "-k 'camera or settl or buffered or capture'",
+    "board/lib/idle.py": "-k 'idle or fits'",
+    "board/lib/microphone.py": "-k 'microphone or overwrote or impact or audio_callback'",
+    "board/lib/status.py": "-k 'status or hello or watchdog or reset_cause'",
+    "board/lib/tasks.py": "-k 'task or short'",
 }
 
 

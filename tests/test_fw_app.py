@@ -171,3 +171,25 @@ def test_each_task_fails_in_its_own_guard_under_its_own_name(tmp_path, patches, 
     text, errors = line[5:].rsplit(" | ", 1)
     assert sorted(text.split("; ")) == sorted(texts), text
     assert int(errors) >= 100
+
+
+def test_the_configured_uart_is_the_link_and_a_bad_one_falls_back_to_usb():
+    result, rec, _ = emulate.run("4.4", seconds=2, config={
+        "link": "uart", "uart": {"id": "LP1", "baud": 921600}})
+    assert rec.of("status")[-1].faults == 0 and len(rec.of("force")) > 40
+    assert result.device.state.get("uart") or result.summary["serial_tx_bytes"] > 0
+    result, rec, _ = emulate.run("4.4", seconds=2, config={"link": "uart", "uart": {"id": 7}})
+    last = rec.of("status")[-1]
+    assert last.faults == F.CONFIG and last.fault_text == "uart: ValueError UART(7) doesn't exist"
+    assert len(rec.of("force")) > 40
+
+
+def test_an_unsupported_release_is_a_firmware_fault_and_the_firmware_runs_on(tmp_path):
+    dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=2.5)
+    # 4.4's facts under an older release number (Profile copies the facts it is given)
+    dev.profile = type(dev.profile)(dict(vars(dev.profile)), version=(4, 3, 3),
+                                    version_string="4.3.3")
+    rec = run_on_device(tmp_path, dev)
+    last = rec.of("status")[-1]
+    assert last.faults == F.FIRMWARE and last.fault_text == "firmware: OpenMV 4.3.3 unsupported"
+    assert len(rec.of("force")) > 40

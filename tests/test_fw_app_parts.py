@@ -21,7 +21,8 @@ class Board:
     """The board's modules on one emulated device."""
 
     def __init__(self, profile="4.4", **attrs):
-        self.dev = runtime.Device(profile)
+        # 2 device-minutes: a part stuck in a sleeping loop ends in TimeLimit, not a hang
+        self.dev = runtime.Device(profile, seconds=120)
         for k, v in attrs.items():
             setattr(self.dev, k, v)
         runtime.set_device(self.dev)
@@ -469,3 +470,15 @@ def test_the_idle_step_sleeps_to_the_guard_before_the_next_frame_and_collects_on
     assert idle.t_gc > t and idle.heap_free > 0
     assert dev.now_us() < cam.last_frame + cam.period - p.b.idle.GUARD_US + 1000
     assert math.isfinite(idle._gc_us) and idle._gc_us >= 0
+
+
+def test_settling_takes_100_ms_and_takes_no_buffered_frame_for_the_period():
+    p = Parts()
+    cam, dev = p.camera, p.b.dev
+    assert cam.open()
+    dev.charge(2.5 * FRAME_US)              # as the microphone's start does: frames buffered
+    t0 = dev.now_us()
+    assert cam.settle(lambda: None)
+    assert dev.now_us() - t0 >= p.b.camera.SETTLE_MS * 1000
+    assert abs(cam.period - FRAME_US) < 50
+    assert cam._late == 2 * cam.period - cam.period // 2
