@@ -154,6 +154,37 @@ def test_a_callback_delivered_between_statements_is_charged_like_a_direct_call(t
     assert abs(delivered - direct) <= 5, (direct, delivered)
 
 
+def test_a_hard_timer_callback_fired_at_a_line_event_is_charged_like_a_direct_call(tmp_path):
+    # the timer fires while board code busy-waits (not in a sleep): from the line tracer, where
+    # sys.call_tracing alone ran the callback's lines uncharged
+    result, text = run_board(tmp_path, """
+        import time
+        from pyb import Timer
+        def work(t):
+            k = 150
+            while k:
+                k -= 1
+        t0 = time.ticks_us()
+        work(None)
+        direct = time.ticks_diff(time.ticks_us(), t0)
+        took = []
+        def cb(t):
+            a = time.ticks_us()
+            work(t)
+            took.append(time.ticks_diff(time.ticks_us(), a))
+        tim = Timer(2, freq=1000)
+        tim.callback(cb)
+        while not took:
+            pass
+        tim.callback(None)
+        print(direct, took[0])
+    """, firmware="4.6")
+    assert result.exit_code == 0, result.error
+    direct, in_irq = map(int, lines(text)[0].split())
+    assert direct > 40
+    assert abs(in_irq - direct) <= 5, (direct, in_irq)
+
+
 def test_heap_lock_makes_modelled_allocations_fail(tmp_path):
     result, text = run_board(tmp_path, """
         import micropython, audio

@@ -294,15 +294,11 @@ class Timer:
 
 def _hard_irq(dev, tim, fn):
     """Run a timer callback as ``timer_handle_irq_channel`` does."""
-    import sys
     dev.heap.locked += 1
     was = dev._dispatching
     dev._dispatching = True             # mp_sched_lock: no scheduled callback inside
     try:
-        if dev.tracer is not None:
-            sys.call_tracing(fn, (tim,))
-        else:
-            fn(tim)
+        dev._call(fn, tim)              # traced and charged, also when fired from the tracer
     except Exception as exc:
         tim._callback = None
         tim._gen += 1
