@@ -129,11 +129,37 @@ def test_walk_frames_and_truth_are_those_of_one_pose_per_frame():
     assert walk.gait.horizon_us() == plain.gait.horizon_us()
 
 
-def test_walk_audio_is_the_stream_read_any_way():
-    walk, plain = stimulus.make(0, 3), stimulus.make(0, 3)
+def _plain_chunk(walk, c):
+    """Second ``c`` of the walk's microphone: background plus every touchdown's impact that
+    overlaps it, all events looked at, no cache."""
+    mic, rate = walk.microphone, microphone.SAMPLE_RATE
+    x = microphone.background(np.random.default_rng([0xA0D1, walk.seed, 1, c]), rate,
+                              mic.level, c * rate, mic.voice)
+    touchdowns = walk.gait.touchdowns((c + 1) * 1e6)
+    for k, (t, terrain, strength) in enumerate(touchdowns):
+        onset = int(round(t * rate / 1e6))
+        lo, hi = max(onset, c * rate), min(onset + microphone.IMPACT_SAMPLES, (c + 1) * rate)
+        if lo < hi:
+            w = microphone.impact_wave(terrain, np.random.default_rng([0xA0D1, walk.seed, 2, k]),
+                                       strength)
+            x[lo - c * rate:hi - c * rate] += w[lo - onset:hi - onset]
+    return microphone.to_pcm(x, mic.gain)
+
+
+def test_walk_audio_is_the_plain_stream_read_any_way():
+    walk, plain = stimulus.make(0, 3, "grass"), stimulus.make(0, 3, "grass")
+    want = np.concatenate([_plain_chunk(plain, c) for c in range(4)])
     blocks = np.concatenate([walk.audio(k * 512, 512) for k in range(94)])
-    assert np.array_equal(blocks, plain.audio(0, 94 * 512))
-    assert np.array_equal(walk.audio(15990, 40), plain.audio(15990, 40))
-    clip, _ = microphone.clip("snow", np.random.default_rng(2))
-    again, _ = microphone.clip("snow", np.random.default_rng(2))
-    assert np.array_equal(clip, again)
+    assert np.array_equal(blocks, want[:94 * 512])
+    assert np.array_equal(walk.audio(15990, 40), want[15990:16030])     # back, across chunks
+    assert np.array_equal(walk.audio(3 * 16000 + 7, 9000), want[3 * 16000 + 7:3 * 16000 + 9007])
+
+
+def test_high_pass_sections_kept_are_those_designed_afresh():
+    from scipy import signal
+    for cutoff in (2000.0, 3000.0, 1234.5):
+        fresh = signal.butter(2, cutoff, btype="highpass", fs=16000, output="sos")
+        for _ in range(2):
+            assert np.array_equal(microphone._highpass_sos(2, cutoff), fresh)
+        x = np.random.default_rng(1).normal(0, 1, 4000)
+        assert np.array_equal(microphone._highpass(x, cutoff), signal.sosfilt(fresh, x))

@@ -136,12 +136,14 @@ class Gait:
         fp = to_paw_frame(f, roll, pitch, yaw)
         return np.concatenate([fp, np.stack([roll, pitch, yaw], -1)], -1), stance
 
-    def touchdowns(self, until_us):
-        """Impacts up to ``until_us``: list of (t_us onset, terrain, strength)."""
+    def touchdowns(self, until_us, start=0):
+        """Impacts up to ``until_us``: list of (t_us onset, terrain, strength), from the
+        ``start``-th on."""
         self._ensure(until_us)
         s = self.steps
         n = int(np.searchsorted(s["t0"], until_us, side="right"))
-        return [(int(s["t0"][k]), self.step_terrain[k], float(s["strength"][k])) for k in range(n)]
+        return [(int(s["t0"][k]), self.step_terrain[k], float(s["strength"][k]))
+                for k in range(start, n)]
 
     def step_index(self, t_us):
         """Index of the step whose touchdown is the last at or before ``t_us`` (-1: none yet)."""

@@ -23,6 +23,9 @@ signal-to-noise ratio; the classes overlap like real ones (loudness is random pe
 Background: robot noise (motor whine at 120-380 Hz with harmonics, amplitude-modulated) plus
 ambient pink noise.
 """
+import bisect
+import functools
+
 import numpy as np
 from scipy import signal
 
@@ -77,8 +80,16 @@ def _lowpass(x, cutoff, order=2):
 
 
 def _highpass(x, cutoff, order=2):
+    return signal.sosfilt(_highpass_sos(order, cutoff).copy(), x)
+
+
+@functools.lru_cache(maxsize=64)
+def _highpass_sos(order, cutoff):
+    """The Butterworth high-pass sections (kept: sand's and grass's fixed cutoffs repeat;
+    host speed only), read-only: sosfilt gets a copy."""
     sos = signal.butter(order, cutoff, btype="highpass", fs=SAMPLE_RATE, output="sos")
-    return signal.sosfilt(sos, x)
+    sos.flags.writeable = False
+    return sos
 
 
 def _envelope(n, attack_s, decay_s):
@@ -275,7 +286,12 @@ class Stream:
             rng = np.random.default_rng([0xA0D1, self.seed, 1, c])
             x = background(rng, SAMPLE_RATE, self.level, c * SAMPLE_RATE, self.voice)
             end = (c + 1) * SAMPLE_RATE
-            for k, (onset, terrain, strength) in enumerate(self.events(end)):
+            events = self.events(end)
+            # in time order: skip those that end before this chunk without looking at them
+            first = bisect.bisect_right(events, c * SAMPLE_RATE - IMPACT_SAMPLES,
+                                        key=lambda e: e[0])
+            for k in range(first, len(events)):
+                onset, terrain, strength = events[k]
                 if onset + IMPACT_SAMPLES <= c * SAMPLE_RATE or onset >= end:
                     continue
                 w = self._waves.get(k)

@@ -7,6 +7,8 @@ so the footstep the camera sees and the impact the microphone hears happen toget
 Everything is deterministic for (unit, seed, terrain) and generated lazily, so a run can last
 any length of device time.
 """
+import bisect
+
 import numpy as np
 
 from tools.virtual_paw.camera import Camera
@@ -31,10 +33,17 @@ class Stimulus:
         self.microphone = Stream(self.seed, self._events, gain=self.camera.unit.mic_gain)
         self._first, self._t, self._rows = 0, [], []
         self._streams = Streams((self.seed, 1))
+        self._event_t, self._event_list = [], []
 
     def _events(self, until_sample):
-        return [(_us_to_sample(t), terrain, strength) for t, terrain, strength in
-                self.gait.touchdowns(until_sample * 1e6 / SAMPLE_RATE)]
+        """The microphone's impacts up to ``until_sample``: (onset sample, terrain, strength)
+        of every touchdown at or before it, converted once each (host speed only)."""
+        until_us = until_sample * 1e6 / SAMPLE_RATE
+        for t, terrain, strength in self.gait.touchdowns(until_us, start=len(self._event_t)):
+            self._event_t.append(t)
+            self._event_list.append((_us_to_sample(t), terrain, strength))
+        n = bisect.bisect_right(self._event_t, until_us)
+        return self._event_list if n == len(self._event_list) else self._event_list[:n]
 
     def _row(self, index, t_us):
         """Pose (6,) and ground truth of frame ``index`` at ``t_us``.
