@@ -109,6 +109,8 @@ class HostSource:
         return self._device().untraced(self.source.truth_row, index, t_us)
 
     def __getattr__(self, name):
+        if name in HostSource.__slots__:        # not set yet (a copy being made): no recursion
+            raise AttributeError(name)
         return getattr(self.source, name)
 
     def __repr__(self):
