@@ -115,6 +115,25 @@ def test_a_task_switched_off_opens_nothing_of_its_own(force, terrain):
         assert rec.of("terrain") == []
 
 
+PERIODS = """import sys
+sys.path.append("lib")
+import app
+a = app.App()
+print("PERIODS", a.status.period, a.idle.every)
+"""
+
+
+@pytest.mark.parametrize("status_ms", [1000, 250])
+def test_the_status_and_the_idle_collection_share_the_status_period(tmp_path, status_ms):
+    emulate.stage(str(tmp_path), {"status_ms": status_ms})
+    dev = runtime.Device("4.4", stimulus=stimulus.parse("virtual:walk"), seconds=1.5)
+    out = []
+    dev.serial.sinks.append(lambda data, t: out.append(bytes(data)))
+    run_on_device(tmp_path, dev, main=PERIODS, staged=True)
+    text = b"".join(out).decode("latin-1")
+    assert text[text.index("PERIODS"):].split()[1:3] == [str(status_ms * 1000)] * 2
+
+
 def test_the_status_goes_out_on_its_period_and_the_loop_idles_to_the_next_frame():
     result, rec, _ = emulate.run("4.4", seconds=4, config={"status_ms": 500})
     status = [m.t_device_us for m in rec.of("status")]

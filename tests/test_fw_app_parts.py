@@ -20,7 +20,8 @@ FRAME_US = 1e6 / 43
 class Board:
     """The board's modules on one emulated device."""
 
-    def __init__(self, profile="4.4", **attrs):
+    def __init__(self, profile="4.4", flash=BOARD, **attrs):
+        self.flash = flash
         # 2 device-minutes: a part stuck in a sleeping loop ends in TimeLimit, not a hang
         self.dev = runtime.Device(profile, seconds=120)
         for k, v in attrs.items():
@@ -28,7 +29,7 @@ class Board:
         runtime.set_device(self.dev)
 
     def __getattr__(self, name):
-        mod = boardlib.load(name, flash=BOARD, device=self.dev)
+        mod = boardlib.load(name, flash=self.flash, device=self.dev)
         setattr(self, name, mod)
         return mod
 
@@ -37,8 +38,8 @@ class Parts:
     """Faults, tasks, link, camera, ring, detector, microphone, idle and status, wired as
     app.App wires them (without opening the camera or the microphone)."""
 
-    def __init__(self, profile="4.4", block=512, blocks=8, **attrs):
-        b = self.b = Board(profile, **attrs)
+    def __init__(self, profile="4.4", block=512, blocks=8, flash=BOARD, **attrs):
+        b = self.b = Board(profile, flash, **attrs)
         self.F = b.faults
         self.faults = b.faults.Faults()
         self.tasks = b.tasks.Tasks(self.faults)
@@ -239,6 +240,21 @@ def test_an_unexpected_exception_while_loading_names_the_file_and_the_exception(
     assert est is None and model is None
     assert p.faults.bits == p.F.FORCE_MODEL
     assert p.faults.text() == "force.json: TypeError no name"
+
+
+def test_the_loader_gives_each_task_its_estimator_and_model(tmp_path):
+    from tools import emulate
+    flash, _ = emulate.stage(str(tmp_path))
+    p = Parts(flash=flash)
+    models = "models"
+    est, model = p.b.loader.load("force", p.F.FORCE_MODEL, models, p.ring, p.faults)
+    assert p.faults.text() == ""
+    assert isinstance(est, p.b.force.ForceEstimator) and est.model is model
+    assert len(model.sha256) == 64
+    est, model = p.b.loader.load("terrain", p.F.TERRAIN_MODEL, models, p.ring, p.faults)
+    assert isinstance(est, p.b.terrain.TerrainTask) and est.ring is p.ring
+    assert est.model is model and len(est.labels) >= 2
+    assert p.faults.bits == 0
 
 
 class _Net:
