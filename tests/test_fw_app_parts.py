@@ -282,6 +282,40 @@ def test_ml_tensors_of_int8_uint8_or_int16_are_not_float(dtypes, floats):
     assert got == ((1, 13), 6, floats)
 
 
+class _TfNet:
+    """Stands in for OpenMV's ``tf`` model object (4.4): output size and datatypes only."""
+
+    def __init__(self, dtype_in, dtype_out):
+        self.dtypes = dtype_in, dtype_out
+
+    def output_height(self):
+        return 2
+
+    def output_width(self):
+        return 3
+
+    def output_channels(self):
+        return 4
+
+    def input_datatype(self):
+        return self.dtypes[0]
+
+    def output_datatype(self):
+        return self.dtypes[1]
+
+
+@pytest.mark.parametrize("dtypes, floats", [(("float32", "float32"), True),
+                                            (("uint8", "float32"), False),
+                                            (("float32", "int8"), False)])
+def test_tf_outputs_are_height_times_width_times_channels_and_int8_uint8_not_float(dtypes,
+                                                                                     floats):
+    b = Board("4.4")
+    assert b.backend.GENERATION == "tf"
+    model = _Model(_TfNet(*dtypes))
+    model.input_shape = (30, 45, 1)
+    assert b.loader.model_tensors(model) == ((30, 45, 1), 24, floats)
+
+
 # -- camera ----------------------------------------------------------------------------------
 
 
@@ -498,3 +532,34 @@ def test_settling_takes_100_ms_and_takes_no_buffered_frame_for_the_period():
     assert dev.now_us() - t0 >= p.b.camera.SETTLE_MS * 1000
     assert abs(cam.period - FRAME_US) < 50
     assert cam._late == 2 * cam.period - cam.period // 2
+
+
+def test_a_camera_that_fails_while_settling_is_left_alone():
+    p = Parts()
+    cam, dev = p.camera, p.b.dev
+    assert cam.open()
+    dev.camera_fault = "timeout"
+    assert not cam.settle(lambda: None)
+    assert cam.sensor is None
+    text = p.faults.text()
+    assert p.faults.bits == p.F.CAMERA and "Frame capture has timed out" in text
+    dev.camera_fault = None
+    dev.wait_until(dev.now_us() + 40_000_000)      # past any retry time: still left alone
+    for _ in range(3):
+        t = dev.now_us()
+        assert cam.capture() is None
+        assert 10000 <= dev.now_us() - t < 11000
+    assert p.faults.text() == text and cam.frames == 0
+
+
+def test_a_snapshot_called_just_before_its_frame_is_a_fresh_frame_on_time():
+    p = _camera()
+    cam, dev = p.camera, p.b.dev
+    cam.capture()
+    last = cam.last_frame
+    dev.wait_until(last + cam.period - 600)         # 0.6 ms before the next frame
+    t = dev.now_us()
+    cam.capture()
+    assert dev.now_us() - t < p.b.camera.WAITED_US  # did not wait long enough to tell
+    assert abs(cam.last_frame - dev.now_us()) < 5   # yet fresh: timed by its return
+    assert abs(cam.last_frame - (last + cam.period)) < 50 and cam.dropped == 0
