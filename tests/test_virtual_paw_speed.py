@@ -1,9 +1,10 @@
 """The virtual paw's host-speed shortcuts give the numbers of the plain computation, bit for bit.
 
 Each shortcut (docs/virtual_paw.md, "Host speed") is checked against the computation it stands
-for, written here the plain way: a fresh ``default_rng`` per frame, one ``gait.pose`` per
-frame, the contact model through its named functions, every dot's whole 13x13 patch in dot
-order, no lit-pattern cache.
+for, written the plain way: a fresh ``default_rng`` per frame, one ``gait.pose`` per frame, the
+contact model through its named functions, the dots of every pose displaced, every dot's whole
+13x13 patch in dot order and no lit-pattern cache (``tests/test_emu_speed.py``'s reference
+render, on the dots checked here), each second of audio from all the events.
 """
 import numpy as np
 import pytest
@@ -12,6 +13,8 @@ from tools.virtual_paw import camera as camera_mod
 from tools.virtual_paw import elastic, microphone, stimulus
 from tools.virtual_paw.gait import FRAME_US, POSE
 from tools.virtual_paw.seeding import Streams, pcg64_states
+
+from tests.test_emu_speed import _reference_render as _render   # whole patches, no cache
 
 
 def _deform(points, fx, fy, fz, roll, pitch, stiffness):
@@ -34,27 +37,6 @@ def _deform(points, fx, fy, fz, roll, pitch, stiffness):
         w = amp * a_t / np.sqrt(rho2) * decay
         u += w[:, None] * (qhat + d * ((d @ qhat) / rho2)[:, None])
     return u, scale
-
-
-def _render(cam, fx, fy, fz, roll, pitch, yaw, rng=None):
-    """Camera.render without any cache, shortcut or window: every dot, whole patches."""
-    P, W, H = camera_mod.PAD, camera_mod.WIDTH, camera_mod.HEIGHT
-    du, scale = _deform(cam.rest, fx, fy, fz, roll, pitch, cam.unit.stiffness)
-    xy, rad = cam.to_image(cam.rest + du), cam.radius * scale * cam.unit.camera_scale
-    s = np.round((np.clip(xy, cam._lo, cam._hi) + P) * camera_mod.SUBPIXEL).astype(np.intp)
-    base, frac = np.divmod(s, camera_mod.SUBPIXEL)
-    ri = np.clip(np.round((rad - camera_mod.R_MIN) / camera_mod.R_STEP).astype(np.intp), 0,
-                 len(cam._sprites) - 1)
-    cover = cam._sprites[ri, frac[:, 1], frac[:, 0]] * cam.ink[:, None, None]
-    idx = (base[:, 1] * (W + 2 * P) + base[:, 0])[:, None, None] + cam._kidx
-    ink = np.bincount(idx.ravel(), cover.ravel(), (H + 2 * P) * (W + 2 * P))
-    ink = ink.reshape(H + 2 * P, W + 2 * P)[P:P + H, P:P + W]
-    img = cam.light * (1.0 - np.minimum(ink, 1.0)).astype(np.float32)
-    if rng is not None:
-        img *= np.float32(np.exp(rng.normal(0.0, 0.02)))
-        off = int(rng.integers(camera_mod.NOISE_POOL))
-        img += cam.sigma * cam._noise[off:off + H * W].reshape(H, W)
-    return np.clip(img + 0.5, 0, 255).astype(np.uint8)
 
 
 def test_streams_are_fresh_default_rngs():
@@ -98,6 +80,11 @@ def test_frames_are_those_of_the_plain_render(unit):
         got = cam.render(*pose, rng=np.random.default_rng([unit, i]))
         assert np.array_equal(got, _render(cam, *pose, rng=np.random.default_rng([unit, i]))), i
         assert np.array_equal(cam.render(*pose), _render(cam, *pose)), i
+    for pose in poses:                      # the dots the render draws: of every pose
+        du, scale = _deform(cam.rest, *pose[:5], cam.unit.stiffness)
+        xy, rad = cam.dots(*pose)
+        assert xy.tobytes() == cam.to_image(cam.rest + du).tobytes()
+        assert rad.tobytes() == (cam.radius * scale * cam.unit.camera_scale).tobytes()
     xy, rad = cam.dots(0.0, 0.0, 0.0, 30.0, 20.0)
     assert not xy.flags.writeable and not rad.flags.writeable
 
@@ -123,6 +110,9 @@ def test_walk_frames_and_truth_are_those_of_one_pose_per_frame():
     for index, t_us in asks:
         pose, row = _plain_truth(plain, index, t_us)
         assert walk.truth_row(index, t_us) == row, index
+        du, scale = _deform(plain.camera.rest, *pose[:5], plain.camera.unit.stiffness)
+        assert walk.camera.dots(*pose)[0].tobytes() == \
+            plain.camera.to_image(plain.camera.rest + du).tobytes()
         want = _render(plain.camera, *pose, rng=np.random.default_rng([7, 1, index]))
         assert np.array_equal(walk.frame(index, t_us), want), index
     assert walk.impacts() == plain.impacts()          # no step drawn sooner than before
