@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from host_emulator import boardlib, runtime
+from host_emulator import boardlib, runtime, stimulus as stim
 from tools.pawlink.decoder import decode_bytes
 
 from tests.test_fw_collector import Port
@@ -20,10 +20,10 @@ FRAME_US = 1e6 / 43
 class Board:
     """The board's modules on one emulated device."""
 
-    def __init__(self, profile="4.4", flash=BOARD, **attrs):
+    def __init__(self, profile="4.4", flash=BOARD, stimulus=None, **attrs):
         self.flash = flash
         # 2 device-minutes: a part stuck in a sleeping loop ends in TimeLimit, not a hang
-        self.dev = runtime.Device(profile, seconds=120)
+        self.dev = runtime.Device(profile, stimulus=stimulus, seconds=120)
         for k, v in attrs.items():
             setattr(self.dev, k, v)
         runtime.set_device(self.dev)
@@ -38,8 +38,9 @@ class Parts:
     """Faults, tasks, link, camera, ring, detector, microphone, idle and status, wired as
     app.App wires them (without opening the camera or the microphone)."""
 
-    def __init__(self, profile="4.4", block=512, blocks=8, flash=BOARD, **attrs):
-        b = self.b = Board(profile, flash, **attrs)
+    def __init__(self, profile="4.4", block=512, blocks=8, flash=BOARD, stimulus=None,
+                 **attrs):
+        b = self.b = Board(profile, flash, stimulus, **attrs)
         self.F = b.faults
         self.faults = b.faults.Faults()
         self.tasks = b.tasks.Tasks(self.faults)
@@ -563,3 +564,84 @@ def test_a_snapshot_called_just_before_its_frame_is_a_fresh_frame_on_time():
     assert dev.now_us() - t < p.b.camera.WAITED_US  # did not wait long enough to tell
     assert abs(cam.last_frame - dev.now_us()) < 5   # yet fresh: timed by its return
     assert abs(cam.last_frame - (last + cam.period)) < 50 and cam.dropped == 0
+
+
+
+def _terrain(tmp_path, **kw):
+    """Parts on a staged flash with the terrain task loaded (``p.terrain``)."""
+    from tools import emulate
+    flash, _ = emulate.stage(str(tmp_path))
+    p = Parts(flash=flash, **kw)
+    p.terrain, _ = p.b.loader.load("terrain", p.F.TERRAIN_MODEL, "models", p.ring, p.faults)
+    assert p.terrain is not None, p.faults.text()
+    return p
+
+
+def test_before_the_first_collection_the_heap_counts_as_nothing_free():
+    p = Parts()
+    p.status.send(p.b.dev.now_us() + 1000)
+    (s,) = p.messages("status")
+    assert s.heap_free == 0 and s.faults == p.F.HEAP and s.fault_text == "heap: 0 B free"
+
+
+def test_no_collection_fits_while_a_window_is_pending_even_one_from_sample_0(tmp_path):
+    p = _terrain(tmp_path)
+    p.mic.terrain = p.terrain
+    now = p.b.dev.now_us() + 100000
+    assert p.idle.fits(now + 100000, now)
+    p.terrain.begin(10)                     # an onset within pre_trigger: the window starts at 0
+    assert p.terrain.start == 0
+    assert not p.idle.fits(now + 100000, now)
+    p.mic.give_up()                         # after a failure: the window is dropped
+    assert p.terrain.start == -1 and p.idle.fits(now + 100000, now)
+    p.mic.terrain = None
+    p.mic.give_up()                         # no terrain task: nothing to drop
+
+
+def test_a_collection_that_does_not_fit_yet_waits_for_the_next_block_in_the_interval():
+    # 4.6: 16 ms blocks. A 17 ms collection fits before the next frame only right after a
+    # block came in (it must end before the block after next): the idle step wakes for it.
+    p = Parts("4.6", block=256, blocks=16)
+    cam, mic, ring, idle, dev = p.camera, p.mic, p.ring, p.idle, p.b.dev
+    assert cam.open() and mic.open()
+    assert cam.settle(mic.wait_block)
+    mic.start()
+    idle._gc_us = 17000
+    for _ in range(200):                    # a frame whose last block came 14.5-15.5 ms before
+        cam.capture()
+        mic.work()
+        age = dev.now_us() - ring.arrival(ring.written - 1)
+        if 14500 <= age <= 15500:
+            break
+        dev.wait_until(cam.last_frame + cam.period - 3000)
+    else:
+        pytest.fail("no such frame")
+    assert not idle.fits(cam.last_frame + cam.period - 1500, dev.now_us())
+    idle.t_gc = dev.now_us() - 2000000
+    t = dev.now_us()
+    idle.idle()
+    assert idle.t_gc > t                    # collected after the next block
+    assert ring.arrival(ring.written - 1) > t
+
+
+def test_a_microphone_that_never_delivers_a_block_is_a_fault():
+    p = Parts()
+    p.ring.handler = lambda pcm: None       # the ring never sees a block
+    assert not p.mic.open()
+    assert p.mic.audio is None
+    assert p.faults.bits == p.F.MICROPHONE
+    assert p.faults.text() == "microphone: OSError no audio block in 200 ms"
+
+
+@pytest.mark.parametrize("profile, block", [("4.4", 512), ("4.6", 256), ("5.0", 256)])
+def test_the_ring_holds_the_microphone_s_samples_unchanged_at_0_db(profile, block):
+    p = Parts(profile, block=block, blocks=8, stimulus=stim.parse("virtual:walk,seed=3"))
+    assert p.mic.open()
+    p.b.dev.wait_until(p.b.dev.now_us() + 100000)
+    ring = p.ring
+    n = ring.written
+    assert n >= 3 and len(ring.pcm) == 2 * block
+    got = ring.window((n - 2) * block, block).tolist()
+    first = p.b.dev.state["audio"].start_sample
+    want = p.b.dev.stimulus.audio(first + (n - 2) * block, block).tolist()
+    assert got == want

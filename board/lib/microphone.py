@@ -42,10 +42,8 @@ class Microphone:
         self.audio = None           # the audio module while streaming
         self.dropped = 0            # blocks lost: by the driver or overwritten in the ring
         self.seen = 0               # ring.written at the last audio work
-        self._next = 0              # first sample the detector has not read
-        self._missed = 0            # ring.dropped already counted
-        self._blocks_seen = 0       # ring.written at the last check
         self._dropped_seen = 0      # dropped at the last check
+        self.start()                # _next, _missed, _blocks_seen: from the ring
 
     def open(self):
         """Stream 16 kHz mono into the ring (blocks of ``ring.block`` samples) and wait for
@@ -99,9 +97,9 @@ class Microphone:
         """The loop starts with the newest block: what came during the start-up is neither
         processed nor counted as lost."""
         ring = self.ring
-        self._blocks_seen = ring.written
-        self._next = ring.count - ring.count % DETECT
-        self._missed = ring.dropped
+        self._blocks_seen = ring.written            # ring.written at the last check
+        self._next = ring.count - ring.count % DETECT   # first sample the detector has not read
+        self._missed = ring.dropped                 # ring.dropped already counted
 
     def work(self):
         """The detector over the whole ``DETECT``-sample units that came in, and the

@@ -32,12 +32,12 @@ class Tasks:
     def __init__(self, faults):
         self.faults = faults
         self.errors = 0                     # loop_errors: every exception since start
-        self._counts = [0] * len(NAMES)     # per task, since the last period()
+        self._failed = 0                    # a bit per task that failed since period()
 
     def fail(self, task, e):
         """An exception in ``task``: count it, name it under the LOOP fault."""
         self.errors += 1
-        self._counts[task] += 1
+        self._failed |= 1 << task
         text = MEMORY[task]
         if not isinstance(e, MemoryError):
             try:
@@ -48,8 +48,8 @@ class Tasks:
 
     def period(self):
         """A status period ended: a task's LOOP text stays for one period after it failed."""
-        counts = self._counts
-        for i in range(len(counts)):
-            if not counts[i]:
+        failed = self._failed
+        for i in range(len(NAMES)):
+            if not failed & (1 << i):
                 self.faults.clear(F.LOOP, NAMES[i])
-            counts[i] = 0
+        self._failed = 0
