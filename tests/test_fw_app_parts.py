@@ -139,7 +139,8 @@ def test_a_watchdog_restart_is_reported_for_ten_status_periods():
     assert p.faults.text() == "restart: watchdog reset"
     st = S.Status(p.link, p.faults, p.tasks, p.camera, p.mic, p.idle, 1000000, "watchdog")
     p.idle.heap_free = 100000
-    for k in range(S.WATCHDOG_HELD):
+    assert S.WATCHDOG_HELD == 10
+    for k in range(10):
         assert p.faults.bits & p.F.WATCHDOG, k
         st.report(p.b.dev.now_us())
     assert not p.faults.bits & p.F.WATCHDOG
@@ -185,6 +186,11 @@ def test_the_status_counts_fps_heap_and_the_parts_counters():
     assert s.fps == pytest.approx(43.0) and s.frames == 86 and s.frames_dropped == 3
     assert s.audio_dropped == 2 and s.heap_free == 16 * 1024 and s.faults == 0
     assert s.loop_errors == 0 and s.audio_blocks == 0 and s.impacts == 0
+    p.camera.frames = 86 + 43
+    dev.wait_until(st.t + 1000000)
+    p.idle.t_gc = dev.now_us()
+    st.send(dev.now_us())               # 43 more frames in a second
+    assert p.messages("status")[-1].fps == pytest.approx(43.0)
     p.idle.heap_free = 16 * 1024 - 1
     st.send(dev.now_us())               # no time since the last: fps 0
     s = p.messages("status")[-1]
