@@ -49,14 +49,106 @@ def _rows(b, profile):
     return {r[1].split(", profile")[0]: r for r in b.rows if r[1].endswith("profile " + profile)}
 
 
+#: the fixtures' heap scans: every KiB within 4 KiB of the board's heap, every 8 KiB under it
+#: (refined KiB by KiB at the failure), so that a fixture run is a few seconds
+SCAN = {"margin": 4 * 1024, "step": 8, "workers": 2}
+
+
 def _peak(tmp_path, keep, stubs, profile="4.4"):
     _, flash = fixture_flash(tmp_path, keep=keep)
     b = budget.Budget()
-    run = budget.check_heap(b, flash, tmp_path, profile, 60, {}, stubs)
+    run = budget.check_heap(b, flash, tmp_path, profile, 60, {}, stubs, **SCAN)
     assert run.clean and run.report["frames"] == 60
-    (_, item, value, limit, state, note) = _rows(b, profile)["peak"]
+    (_, item, value, limit, state, note) = _rows(b, profile)["heap clean from"]
     assert limit == budget.kb(budget.limits(profile)["heap"]) and "stand-ins" in note
+    assert "bisection" in note
     return float(value.split()[0]) * 1024, state
+
+
+def _holes(*spans):
+    """A heap predicate that passes from 100 KiB up except in ``spans`` (KiB, inclusive)."""
+    bad = {k for lo, hi in spans for k in range(lo, hi + 1)}
+    calls = []
+
+    def passes(n):
+        calls.append(n)
+        return n >= 100 * 1024 and n // 1024 not in bad
+    return passes, calls
+
+
+def test_scan_reports_the_heap_from_which_every_kib_passes_where_bisection_does_not():
+    kib = 1024
+    top = 150 * kib + 768                       # the board's heap is no KiB multiple
+    passes, calls = _holes((120, 121), (135, 135))
+    low, fail = budget.clean_from(passes, top)
+    assert (low, fail) == (136 * kib, 135 * kib)
+    assert calls == [top] + [k * kib for k in range(150, 134, -1)]
+    # bisection over the same predicate lands under both holes: 135 and 121 KiB fail above it
+    assert budget.bisect(passes, 0, 150) == 100 * kib
+    # two runs at a time: the same answer, at most one run past the failure
+    passes, calls = _holes((120, 121), (135, 135))
+    assert budget.clean_from(passes, top, workers=2) == (136 * kib, 135 * kib)
+    assert len(calls) <= 17 + 1
+    # a hole at the board's heap itself: no figure
+    passes, _ = _holes((150, 150))
+    assert budget.clean_from(passes, top) == (None, top)
+    assert not budget.window_holds(None, top, top)
+    # the gate's window: the board's heap and every KiB multiple down to 16 KiB under it
+    assert budget.MARGIN == 16 * kib
+    passes, _ = _holes((134, 134))          # 134 KiB is under 150.75 - 16 KiB: outside
+    low, fail = budget.clean_from(passes, top)
+    assert (low, fail) == (135 * kib, 134 * kib) and budget.window_holds(low, fail, top)
+    passes, _ = _holes((135, 135))          # the lowest KiB inside the window
+    assert not budget.window_holds(*budget.clean_from(passes, top), top)
+
+
+def test_scan_strides_under_the_fine_window_find_wide_holes_and_can_miss_narrow_ones():
+    kib = 1024
+    top = 150 * kib + 768
+    passes, calls = _holes((122, 127))      # 6 KiB wide: a stride of 4 lands in it
+    assert budget.clean_from(passes, top, fine=8 * kib, step=4) == (128 * kib, 127 * kib)
+    assert len(calls) < 1 + 150 - 127       # fewer runs than the KiB by KiB scan
+    passes, _ = _holes((135, 135))          # 1 KiB wide, under the window: stepped over
+    assert budget.clean_from(passes, top, fine=8 * kib, step=4) == (100 * kib, 99 * kib)
+    passes, _ = _holes((145, 145))          # inside the window: found
+    assert budget.clean_from(passes, top, fine=8 * kib, step=4) == (146 * kib, 145 * kib)
+
+
+# A fixture whose run fails in a band of heap sizes just under the board's heap and passes
+# above and below it, as a fragmentation hole does: -X heapsize read back from the GC total.
+HOLE = """
+import gc
+_n = (gc.mem_free() + gc.mem_alloc()) * 256 // 253
+if %d <= _n < %d:
+    raise MemoryError("hole at heapsize %%d" %% _n)
+"""
+
+
+def test_a_hole_under_the_boards_heap_fails_the_gate_and_sets_the_figure(tmp_path, stubs):
+    _, flash = fixture_flash(tmp_path)
+    total = budget.limits("4.4")["heap"]
+    first = budget.run_board(flash, "4.4", 4 * total, 2, {}, stubs=stubs)
+    probe = budget.probe_flash(tmp_path, first.report["stubs"])
+    stub_need, _ = budget.min_heap(probe, "4.4", 2, {}, total, stubs)
+    board = total + stub_need
+    # heaps board - 6.5 KiB .. board - 3.5 KiB fail: the KiB multiples 3, 4 and 5 KiB under
+    # the board's 178.75 KiB (plus the stand-ins' share)
+    (flash / "main.py").write_text(HOLE % (board - 6656, board - 3584)
+                                   + (flash / "main.py").read_text())
+    b = budget.Budget()
+    run = budget.check_heap(b, flash, tmp_path, "4.4", 20, {}, stubs)
+    assert run.clean                                    # the board's own heap passes
+    rows = _rows(b, "4.4")
+    clean = rows["heap clean from"]
+    assert clean[2] == "176.0 kB" and clean[4] == "ok"
+    assert "175.0 kB fails" in clean[5]
+    bisected = float(clean[5].split("bisection ")[1].split()[0])
+    assert bisected < 100                               # the bisection never saw the hole
+    gate = rows["runs at every KiB of a 162.8-178.8 kB heap"]
+    assert gate[4] == "OVER" and "at 175.0 kB: MemoryError: hole at heapsize" in gate[5]
+    assert rows["runs in the 178.8 kB heap"][4] == "ok"
+    verdict, = b.verdicts(["4.4"])
+    assert "CANNOT SERVE" in verdict and "runs at every KiB" in verdict
 
 
 def test_limits_come_from_the_profiles():
@@ -83,9 +175,9 @@ def test_buffer_within_the_split_heap_total_but_no_area_cannot_be_served(tmp_pat
     main = (flash / "main.py").read_text().replace("x_size=45, y_size=30", "x_scale=0.1875")
     (flash / "main.py").write_text("import sensor\nBIG = bytearray(300_000)\n" + main)
     b = budget.Budget()
-    budget.check_heap(b, flash, tmp_path, "4.6", 20, {}, stubs)
+    budget.check_heap(b, flash, tmp_path, "4.6", 20, {}, stubs, **SCAN)
     rows = _rows(b, "4.6")
-    assert rows["peak"][4] == "ok"                                 # the sum would hold it
+    assert rows["heap clean from"][4] == "ok"                      # the sum would hold it
     split = rows["runs in the 32K+63K+276K split heap"]
     assert split[4] == "OVER" and "allocating 300000 bytes at main.py:2" in split[5]
     assert rows["largest block needed"][4] == "OVER"
@@ -99,7 +191,7 @@ def test_oversized_buffer_fails_naming_the_allocation(tmp_path, stubs):
     (flash / "main.py").write_text("import sensor\nBIG = bytearray(200_000)\n"
                                    + (flash / "main.py").read_text())
     b = budget.Budget()
-    budget.check_heap(b, flash, tmp_path, "4.4", 20, {}, stubs)
+    budget.check_heap(b, flash, tmp_path, "4.4", 20, {}, stubs, **SCAN)
     assert b.failed and set(b.unserved) == {"4.4"}
     assert "allocating 200000 bytes at main.py:2" in b.failed[0]
 
@@ -133,10 +225,10 @@ def test_force_model_weights_are_in_the_50_heap_figures(tmp_path, stubs):
     peaks = {}
     for profile in ("4.6", "5.0"):
         b = budget.Budget()
-        run = budget.check_heap(b, flash, tmp_path / profile, profile, 20, facts, stubs)
+        run = budget.check_heap(b, flash, tmp_path / profile, profile, 20, facts, stubs, **SCAN)
         assert run.clean and run.report["pool"] == {}
         rows = _rows(b, profile)
-        peaks[profile] = float(rows["peak"][2].split()[0]) * 1024
+        peaks[profile] = float(rows["heap clean from"][2].split()[0]) * 1024
         if profile == "5.0":
             assert rows["model weights on the heap"][2] == budget.kb(99_256 + 31 + 8)
             assert float(rows["largest block needed"][2].split()[0]) * 1024 >= 99_295

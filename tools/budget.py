@@ -14,8 +14,12 @@ fb_alloc, the v5.0 memory pool) and the emulator's memory models (``host_emulato
    TFLM arena, made per call), simulated in ``FrameBufferModel`` of each profile;
 4. GC heap: board code runs on the real MicroPython interpreter (unix port) with the stand-ins
    of ``tools/mpstubs/<profile>``, from boot through ``--frames`` camera frames with impacts:
-   - peak: the smallest ``-X heapsize`` (1 KiB bisection) with no MemoryError and no loop error,
-     minus the same figure for the stand-ins alone, against the profile's whole GC pool;
+   - clean from: the lowest ``-X heapsize`` from which every KiB up to the board's heap runs
+     with no MemoryError and no loop error (a downward scan: the run is not monotone in the
+     heap size), minus the same figure for the stand-ins alone (bisected), against the
+     profile's whole GC pool; the 1 KiB bisection's figure is in its note;
+   - the gate's window: the run passes at every KiB from the board's heap down to
+     ``--margin`` KiB under it (one area);
    - split heap (4.6, 5.0): the same run with the free heap carved into the profile's areas
      (30/32K, 63K, 276K; no object spans two), at the board's sizes;
    - largest block needed: the smallest area size with which the run passes when the whole
@@ -35,8 +39,8 @@ from pathlib import Path
 from tools import deploy
 from tools.budget_fb import check_fb, framebuffers_requested, loads_models_to_fb
 from tools.budget_heap import (  # noqa: F401  (the heap checks, also as budget.X)
-    MICROPYTHON, STUBS, Run, bisect, check_heap, check_stub_profiles, compile_stubs, leak_slope,
-    probe_flash, run_board)
+    MARGIN, MICROPYTHON, STUBS, Run, bisect, check_heap, check_stub_profiles, clean_from,
+    compile_stubs, leak_slope, min_heap, probe_flash, run_board, window_holds)
 from tools.budget_table import KIB, PROFILES, Budget, kb, limits  # noqa: F401
 
 REPO = Path(__file__).resolve().parents[1]
@@ -105,8 +109,10 @@ def acceptable_terrain(flash):
 
 
 
-def measure(board=None, models=None, frames=430, leak_frames=0, profiles=PROFILES, out=print):
-    """Build the whole budget; return the :class:`Budget`."""
+def measure(board=None, models=None, frames=430, leak_frames=0, profiles=PROFILES, out=print,
+            margin=MARGIN, step=1, workers=1):
+    """Build the whole budget; return the :class:`Budget`. ``margin``, ``step`` and
+    ``workers`` are the heap scan's (``tools.budget_heap.clean_from``)."""
     board = Path(board or REPO / "board")
     budget = Budget()
     with tempfile.TemporaryDirectory() as tmp:
@@ -127,7 +133,8 @@ def measure(board=None, models=None, frames=430, leak_frames=0, profiles=PROFILE
         stubs = compile_stubs(Path(tmp) / "stubs")
         for profile in profiles:
             out("heap runs, profile %s ..." % profile, file=sys.stderr)
-            fit = check_heap(budget, flash, tmp, profile, frames, facts, stubs)
+            fit = check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin, step,
+                             workers)
             check_fb(budget, profile, facts, to_fb, fit.report.get("pool", {}),
                      framebuffers_requested(board))
         if leak_frames:
@@ -154,10 +161,18 @@ def main(argv=None):
     ap.add_argument("--leak-frames", type=int, default=3000,
                     help="frames of the leak run (0: skip; docs/budget.md: 100000 in bench)")
     ap.add_argument("--profile", choices=PROFILES, action="append", help="only this profile")
+    ap.add_argument("--margin", type=int, default=MARGIN // KIB,
+                    help="KiB under the board's heap the run must pass at every KiB of")
+    ap.add_argument("--scan-step", type=int, default=1,
+                    help="KiB between the heap scan's runs under the margin (1: every KiB)")
+    ap.add_argument("--workers", type=int, default=2, help="heap runs at a time (CI: 2 cores)")
     args = ap.parse_args(argv)
     chosen = tuple(args.profile or PROFILES)
+    if args.margin < 0 or args.scan_step < 1 or args.workers < 1:
+        ap.error("--margin must be >= 0, --scan-step and --workers >= 1")
     try:
-        budget = measure(args.board, args.models, args.frames, args.leak_frames, chosen)
+        budget = measure(args.board, args.models, args.frames, args.leak_frames, chosen,
+                         margin=args.margin * KIB, step=args.scan_step, workers=args.workers)
     except deploy.DeployError as e:
         print("budget: error: %s" % e, file=sys.stderr)
         return 2

@@ -1,13 +1,17 @@
 """The GC heap checks of the budget: board code on the real MicroPython interpreter (unix
 port) with the stand-ins of ``tools/mpstubs/<profile>`` (``tools/budget.py``, check 4):
-one run (:func:`run_board`), the smallest heap it passes in (:func:`min_heap`), the rows of
-a profile (:func:`check_heap`) and the leak slope (:func:`leak_slope`)."""
+one run (:func:`run_board`), the lowest heap from which every KiB up to the board's passes
+(:func:`clean_from`: the run is not monotone in the heap size, so a bisection, :func:`min_heap`,
+can land in a hole), the rows of a profile (:func:`check_heap`) and the leak slope
+(:func:`leak_slope`)."""
 import ast
 import json
 import re
 import subprocess
 import sys
 import tempfile
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from host_emulator import profiles as P
@@ -18,6 +22,9 @@ REPO = Path(__file__).resolve().parents[1]
 STUBS = REPO / "tools" / "mpstubs"
 MICROPYTHON = Path(sys.executable).parent / "micropython"
 AIM = 2 / 3                     # a note above this share of the GC pool (120 kB of 183 on 4.4)
+#: The gate's window: the run must pass at every KiB from the board's heap down to this much
+#: below it, so that a fragmentation hole just under the board's size fails (docs/budget.md).
+MARGIN = 16 * KIB
 #: Stand-in facts (tools/mpstubs/<profile>/_profile.py) and the profile field each must equal.
 STUB_FACTS = {"VERSION": "version", "ULAB_VERSION": "ulab_version",
               "ULAB_MAX_DIMS": "ulab_max_dims", "SCALE_KWONLY": "scale_kwonly",
@@ -151,7 +158,8 @@ def probe_flash(tmp, modules):
 
 
 def bisect(passes, lo, hi):
-    """Smallest n in (lo, hi] KiB with ``passes(n * KIB)``, given that ``hi`` passes."""
+    """Smallest n in (lo, hi] KiB with ``passes(n * KIB)``, given that ``hi`` passes. Right
+    only for a monotone ``passes``; the board run is not one (:func:`clean_from`)."""
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if passes(mid * KIB):
@@ -161,23 +169,74 @@ def bisect(passes, lo, hi):
     return hi * KIB
 
 
-def min_heap(flash, profile, frames, facts, high, stubs, pool=None):
-    """Smallest heapsize (1 KiB steps, <= high) with a clean run, and the run at ``high``.
+def first_failure(passes, heaps, workers=1):
+    """``passes`` over ``heaps`` (descending), ``workers`` runs at a time, read in order: the
+    last heap that passed before the first that failed, and that one (None for either when
+    there is none). At most ``workers - 1`` runs past the first failure are wasted."""
+    last, running = None, deque()
+    with ThreadPoolExecutor(max(1, workers)) as pool:
+        for n in heaps:
+            running.append((n, pool.submit(passes, n)))
+            while running and (len(running) >= workers or running[0][1].done()):
+                n, job = running.popleft()
+                if not job.result():
+                    for _, rest in running:
+                        rest.cancel()
+                    return last, n
+                last = n
+        for n, job in running:
+            if not job.result():
+                return last, n
+            last = n
+    return last, None
+
+
+def clean_from(passes, top, fine=MARGIN, step=1, workers=1):
+    """Lowest heap N such that every heap from N up to ``top`` passes, scanning down from
+    ``top``: ``top`` itself, then the KiB multiples below it, every KiB within ``fine`` bytes
+    of ``top`` and every ``step`` KiB under that; a failure met between strides is refined
+    KiB by KiB up to the pass above it. Returns ``(N, the failing heap under it)``; N is None
+    when ``top`` fails. With ``step`` 1 every KiB from N to ``top`` passed; with more, a hole
+    narrower than ``step`` KiB under the fine window can be stepped over (N then too low)."""
+    under = (top - 1) // KIB
+    heaps = [top] + [k * KIB for k in range(under, 0, -1)
+                     if k * KIB >= top - fine or (under - k) % step == 0]
+    last, fail = first_failure(passes, heaps, workers)
+    if last is None or fail is None or last - fail <= KIB:
+        return last, fail
+    low, below = first_failure(passes, range(last - KIB, fail, -KIB), workers)
+    return (last if low is None else low), (fail if below is None else below)
+
+
+def window_holds(low, fail, top, margin=MARGIN):
+    """Whether a scan's ``(low, fail)`` (:func:`clean_from` from ``top``) passed every heap it
+    ran within ``margin`` bytes under ``top``: ``top`` and the KiB multiples down to
+    ``top - margin``."""
+    return low is not None and (fail is None or fail < top - margin)
+
+
+def min_heap(flash, profile, frames, facts, high, stubs, pool=None, runs=None):
+    """Smallest heapsize (1 KiB bisection, <= high) with a clean run, and the run at ``high``.
     With ``pool`` (a report's ``pool``), a run passes only with the same weights in the v5.0
-    UMA pool: otherwise a smaller heap would pass by pushing them off the heap."""
-    def passes(run):
-        return run.clean and (pool is None or run.report.get("pool") == pool)
+    UMA pool: otherwise a smaller heap would pass by pushing them off the heap. ``runs``
+    (heap -> Run) keeps every run made, for a scan to reuse."""
+    runs = {} if runs is None else runs
 
-    top = run_board(flash, profile, high, frames, facts, stubs=stubs)
-    if not passes(top):
-        return None, top
-    need = bisect(lambda n: passes(run_board(flash, profile, n, frames, facts, stubs=stubs)),
-                  0, high // KIB)
-    return need, top
+    def passes(n):
+        if n not in runs:
+            runs[n] = run_board(flash, profile, n, frames, facts, stubs=stubs)
+        return runs[n].clean and (pool is None or runs[n].report.get("pool") == pool)
+
+    if not passes(high):
+        return None, runs[high]
+    return bisect(passes, 0, high // KIB), runs[high]
 
 
-def check_heap(budget, flash, tmp, profile, frames, facts, stubs):
-    """Rows of the GC heap of one profile: the peak against the whole pool, the run in the
+def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN, step=1,
+               workers=1):
+    """Rows of the GC heap of one profile: the heap from which every KiB up to the board's
+    passes (a downward scan, :func:`clean_from`; with the bisected figure) against the whole
+    pool, the run at every KiB within ``margin`` under the board's heap, the run in the
     profile's split heap, and the largest block needed against the largest area. Returns the
     run at the profile's heap (its report says where the weights went)."""
     lim = limits(profile)
@@ -190,33 +249,60 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs):
                    False, "the stand-ins alone do not run", profile)
         return first
     split = len(lim["pools"]) > 1
+    board = total + stub_need   # the board's heap and the stand-ins' own share, one area
+    runs = {}
     if split:       # the board's areas, and one more of the stand-ins' own share
         areas = list(lim["pools"]) + [stub_need]
         layout = {"areas": areas}
         fit = run_board(flash, profile, 2 * (total + stub_need), frames, facts, stubs=stubs,
                         layout=layout)
     else:
-        fit = run_board(flash, profile, total + stub_need, frames, facts, stubs=stubs)
-    name = "peak, profile %s" % profile
+        fit = runs[board] = run_board(flash, profile, board, frames, facts, stubs=stubs)
+    name = "heap clean from, profile %s" % profile
     if not fit.clean and "MemoryError" not in fit.failure():
         budget.add("GC heap", name, "run failed", kb(total), False, fit.failure(), profile)
         return fit
+    pool = fit.report.get("pool", {}) if fit.clean else None
     high = 2 * total + stub_need
-    need, top = min_heap(flash, profile, frames, facts, high, stubs,
-                         fit.report.get("pool", {}) if fit.clean else None)
-    peak = None if need is None else need - stub_need - top.report.get("fb_shadow", 0)
-    note = "%d frames, %d impacts -> %d force, %d terrain msgs; stand-ins %s excluded" % (
-        top.report.get("frames", 0), top.report.get("impacts", 0), top.count("force"),
-        top.count("terrain"), kb(stub_need))
-    value = kb(peak) if peak is not None else "> %s" % kb(2 * total)
-    ok = peak is not None and peak <= total
-    if not ok:
-        note = "at %s: %s" % (kb(total), fit.failure()) if not fit.clean else \
-            "at %s: %s" % (kb(high), top.failure()) if peak is None else note
+    need, top = min_heap(flash, profile, frames, facts, high, stubs, pool, runs)
+
+    def clean_at(n):
+        if n not in runs:
+            runs[n] = run_board(flash, profile, n, frames, facts, stubs=stubs)
+        return runs[n].clean and (pool is None or runs[n].report.get("pool") == pool)
+
+    low, fail = clean_from(clean_at, board, margin, step, workers)
+    shadow = top.report.get("fb_shadow", 0)
+    bisected = "bisection %s" % (kb(need - stub_need - shadow) if need is not None else
+                                 "> %s (at %s: %s)" % (kb(2 * total), kb(high), top.failure()))
+    at = runs.get(board, top)
+    if low is None:
+        value, ok = "fails at %s" % kb(total), False
+        note = "at the board's %s: %s; %s" % (kb(total), runs[board].failure(), bisected)
+    else:
+        value, ok = kb(low - stub_need - shadow), True
+        note = ("every %s from it up to the board's %s runs clean%s; %s; %d frames, %d "
+                "impacts -> %d force, %d terrain msgs; stand-ins %s excluded" % (
+                    "KiB" if step == 1 else "KiB within %s of the board's, every %d KiB under"
+                    % (kb(margin), step), kb(total),
+                    "" if fail is None else ", %s fails" % kb(fail - stub_need - shadow),
+                    bisected, at.report.get("frames", 0), at.report.get("impacts", 0),
+                    at.count("force"), at.count("terrain"), kb(stub_need)))
     budget.add("GC heap", name, value, kb(total), ok, note, profile)
-    if ok and peak > AIM * total:
-        budget.notes.append("profile %s heap peak %s is above %d %% of its %s GC pool" %
-                            (profile, kb(peak), round(100 * AIM), kb(total)))
+    if ok and low - stub_need - shadow > AIM * total:
+        budget.notes.append("profile %s heap clean from %s, above %d %% of its %s GC pool" %
+                            (profile, kb(low - stub_need - shadow), round(100 * AIM),
+                             kb(total)))
+    # the gate's window: every KiB from the board's heap down to ``margin`` under it
+    window = "%s-%s heap" % (kb(total - margin).split()[0], kb(total))
+    inside = window_holds(low, fail, board, margin)
+    budget.add("GC heap", "runs at every KiB of a %s, profile %s" % (window, profile),
+               "runs" if inside else "fails", "MemoryError-free", inside,
+               ("one area; %d runs" % sum(1 for n in runs if board - margin <= n <= board))
+               if inside else "at %s: %s" % (kb((fail if low is not None else board)
+                                                - stub_need - shadow),
+                                             runs[fail if low is not None else board]
+                                             .failure()), profile)
     # the run at the board's heap (split areas or the one heap): what the firmware meets there
     where = "%s split heap" % "+".join("%dK" % (b // KIB) for b in lim["profile"].heap_blocks) \
         if split else "%s heap" % kb(total)
