@@ -353,3 +353,13 @@ def test_terrain_sidecar_made_acceptable_for_the_memory_run(tmp_path):
         assert note is None
     else:
         assert note and "contract-1 features" in note
+
+
+def test_loop_failure_names_only_the_faults_that_have_a_text():
+    # a status between faults carries loop_errors with an empty fault text: "8 loop error(s):
+    # ; audio: MemoryError" read as two faults
+    from types import SimpleNamespace as Msg
+    status = [Msg(kind="status", loop_errors=3, faults=0, fault_text=""),
+              Msg(kind="status", loop_errors=8, faults=0, fault_text="audio: MemoryError")]
+    run = budget.Run(200 * 1024, 0, {"frames": 430}, "", status)
+    assert not run.clean and run.failure() == "8 loop error(s): audio: MemoryError"

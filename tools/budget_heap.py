@@ -41,8 +41,8 @@ class Run:
         self.report = report or {}
         self.stderr = stderr
         self.messages = messages
-        self.loop_faults = sorted({m.fault_text for m in messages
-                                   if m.kind == "status" and m.loop_errors})
+        self.loop_faults = sorted({m.fault_text for m in messages      # ("": no text)
+                                   if m.kind == "status" and m.loop_errors and m.fault_text})
         self.loop_errors = max([m.loop_errors for m in messages if m.kind == "status"] or [0])
         # a start-up fault (a model that did not load, say) leaves the loop running without it
         self.faults = sorted({m.fault_text for m in messages
