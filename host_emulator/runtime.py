@@ -66,9 +66,11 @@ Time limit: ``Device(seconds=S)`` raises :class:`TimeLimit` (a BaseException, so
 ``except Exception`` does not swallow it) from the first charge, line or wait that passes S.
 """
 
+import array
 import functools
 import heapq
 import sys
+import types
 import weakref
 
 from host_emulator import profiles
@@ -81,7 +83,8 @@ from host_emulator.serial_port import SerialPort
 
 __all__ = ["COST_SETS", "Clock", "CostModel", "Device", "EmulatorMemoryError",
            "FrameBufferModel", "HardFault", "HeapModel", "HostSource", "Reset", "SerialPort",
-           "TimeLimit", "cost_data", "device", "gc_pool_bytes", "host_work", "set_device"]
+           "TimeLimit", "cost_data", "device", "gc_pool_bytes", "host_work", "host_work_table",
+           "set_device"]
 
 _gettrace = sys.gettrace
 
@@ -266,18 +269,70 @@ def _device_slow():
     return _current
 
 
+#: Argument types that are host data: a shim given only these runs no board code through
+#: them. Anything else (a function, bound method or generator, an object of a class the board
+#: defined, a board subclass of a shim class) may call board code, so a host_work function
+#: given one runs traced as before (:func:`_host_data`).
+_HOST_DATA = {t: True for t in (int, float, bool, complex, str, bytes, bytearray, memoryview,
+                                tuple, list, dict, set, frozenset, type(None), range, slice,
+                                type(Ellipsis), array.array)}
+
+
+def _host_data(value):
+    kind = type(value)
+    known = _HOST_DATA.get(kind)
+    if known is None:
+        module = getattr(kind, "__module__", "") or ""
+        known = _HOST_DATA[kind] = module.startswith(("host_emulator.", "numpy"))
+    return known
+
+
 def host_work(fn):
-    """Decorator for a shim function whose body is host-only work (no board code runs in it):
-    called while the line tracer runs, it runs untraced (:meth:`Clock.untraced`), so its
-    Python code goes at CPython's untraced speed (3x faster or more); device time is the same.
-    Worth it where the body makes more than a few Python calls."""
+    """Decorator for a shim function whose body is host-only work: called while the line
+    tracer runs, it runs untraced (:meth:`Clock.untraced`), so its Python code goes at
+    CPython's untraced speed (3x faster or more); device time is the same. Worth it where the
+    body makes more than a few Python calls. A call given anything but host data
+    (:data:`_HOST_DATA`: a board callable, generator or object) runs traced, so board code
+    the shim calls through its arguments stays charged; board code it reaches otherwise
+    (a callback it stored) must not be run from a host_work function."""
     @functools.wraps(fn)
     def call(*args, **kwargs):
         dev = _current
         if dev is None or dev.tracer is None:
             return fn(*args, **kwargs)
-        return dev.untraced(lambda: fn(*args, **kwargs))
+        for value in args:
+            if not _host_data(value):
+                return fn(*args, **kwargs)
+        if kwargs:
+            for value in kwargs.values():
+                if not _host_data(value):
+                    return fn(*args, **kwargs)
+            return dev.untraced(lambda: fn(*args, **kwargs))
+        return dev.untraced(fn, *args)
+    call.host_work = fn
     return call
+
+
+def host_work_table(namespace, names=None):
+    """Apply :func:`host_work` to each of ``names`` (a space-separated string) in
+    ``namespace``: a class (its methods), a module's ``globals()`` or a dict of functions.
+    Each name must be a plain Python function not yet wrapped. ``names=None``: every public
+    plain function of ``namespace`` that the emulator defines (a module's whole table)."""
+    is_dict = isinstance(namespace, dict)
+    table = namespace if is_dict else vars(namespace)
+    if names is None:
+        names = " ".join(name for name, fn in table.items() if not name.startswith("_")
+                         and isinstance(fn, types.FunctionType) and not hasattr(fn, "host_work")
+                         and (fn.__module__ or "").startswith("host_emulator."))
+    for name in names.split():
+        fn = table[name]
+        if not isinstance(fn, types.FunctionType) or hasattr(fn, "host_work"):
+            raise TypeError("host_work_table: %s is not a plain function" % name)
+        if is_dict:
+            namespace[name] = host_work(fn)
+        else:
+            setattr(namespace, name, host_work(fn))
+    return namespace
 
 
 def set_device(dev):

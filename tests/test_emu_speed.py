@@ -313,3 +313,75 @@ def test_a_host_work_function_runs_untraced_under_the_tracer_and_traced_outside(
         with pytest.raises(ValueError, match="bad 3"):
             shim(3, fail=True)
         assert sys.gettrace() is tracer.trace and dev._untraced == 0
+
+
+@pytest.mark.parametrize("profile, costs", [("4.4", "central"), ("5.0", "pessimistic")])
+def test_firmware_run_is_the_same_with_the_shims_untraced(profile, costs, monkeypatch):
+    """The shims' entry points (image, ulab, tf, ml, sensor) run untraced (runtime.host_work):
+    board/main.py gives the clock to the last bit, the counters, heap peak and the bytes at
+    the same device times that it gives with every call traced (Device.untraced a plain
+    call: the former path)."""
+    untraced = _run_main(profile, costs)
+    monkeypatch.setattr(runtime.Device, "untraced", lambda dev, fn, *args: fn(*args))
+    traced = _run_main(profile, costs)
+    assert untraced == traced
+
+
+def _charged(tmp_path, source, shims):
+    """Device time board ``source`` spends, run as main.py with ``shims`` as its globals."""
+    from host_emulator import boardlib
+    path = tmp_path / "main.py"
+    path.write_text(source)
+    dev = runtime.Device("4.4")
+    runtime.set_device(dev)
+    board = boardlib.Board(str(tmp_path), dev)
+    code = compile(source, str(path), "exec")
+    with boardlib.accounting(dev, board):
+        t0 = dev._t
+        exec(code, dict(shims))
+        return dev._t - t0
+
+
+def test_a_host_work_function_given_board_code_runs_it_traced_and_charged(tmp_path):
+    """A board function, a board generator or an object of a board class given to a
+    host_work shim may run board code: the shim then runs traced, so those lines are charged
+    as through the plain function; host data alone runs untraced."""
+    seen = []
+
+    def call_each(fn, n):
+        seen.append(sys.gettrace())
+        return [fn(i) for i in range(n)]
+
+    def consume(items):
+        seen.append(sys.gettrace())
+        return [x for x in items]
+
+    def measure(obj):
+        seen.append(sys.gettrace())
+        return obj.size() + obj.size()
+
+    source = ("def f(i):\n    x = i * 2\n    return x + 1\n"
+              "def g(n):\n    for i in range(n):\n        yield i * 3\n"
+              "class Box:\n    def size(self):\n        y = 4\n        return y * 2\n"
+              "a = call_each(f, 40)\nb = consume(g(40))\nc = measure(Box())\n"
+              "d = consume([1, 2, 3])\n")
+    plain = {"call_each": call_each, "consume": consume, "measure": measure}
+    wrapped = {name: runtime.host_work(fn) for name, fn in plain.items()}
+    before = _charged(tmp_path, source, plain)
+    seen.clear()
+    after = _charged(tmp_path, source, wrapped)
+    assert after == before > 0
+    assert all(t is not None for t in seen[:3]) and seen[3] is None
+
+
+def test_host_work_table_wraps_the_named_or_every_public_function():
+    ns = {"a": lambda: 1, "b": lambda: 2, "_c": lambda: 3, "math": sys}
+    for fn in ns.values():
+        if callable(fn):
+            fn.__module__ = "host_emulator.openmv.x"
+    runtime.host_work_table(ns, "a")
+    assert ns["a"].host_work and not hasattr(ns["b"], "host_work")
+    runtime.host_work_table(ns)
+    assert ns["b"].host_work and not hasattr(ns["_c"], "host_work") and ns["math"] is sys
+    with pytest.raises(TypeError, match="a is not a plain function"):
+        runtime.host_work_table(ns, "a")

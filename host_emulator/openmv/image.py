@@ -28,6 +28,8 @@ Host-only helpers (not on the board): :func:`pixels` (a numpy view of an image's
 :func:`model_input_pixels`, :func:`source_pixels`, :func:`gray_to_rgb565`, :func:`rgb565_to_gray`.
 """
 
+import types
+
 import numpy as np
 
 from host_emulator import runtime
@@ -265,8 +267,21 @@ def _own_methods(cls):
             value.__name__, value.__qualname__ = name, "%s.%s" % (cls.__name__, name)
 
 
+#: Image methods too light to gain from running untraced (a call or two each): every other
+#: public method (and the constructor) is host-only work, run untraced under the line tracer
+#: (``runtime.host_work``; none calls board code: docs/emulator.md "Speed")
+_LIGHT = ("format", "size", "bytearray", "width", "height", "get_pixel", "set_pixel")
+
+
+def _host_work_methods(cls, light):
+    runtime.host_work_table(cls, " ".join(
+        name for name, value in vars(cls).items() if isinstance(value, types.FunctionType)
+        and (name == "__init__" or not name.startswith("_")) and name not in light))
+
+
 _attach(Image, _METHODS)
 _own_methods(Image)
+_host_work_methods(Image, _LIGHT)
 for _cls in (histogram, percentile_result, statistics_result):
     _cls.__module__ = __name__          # type(h) reads as before: image.histogram...
 for _cls, _qual in ((Image, "image.Image"), (histogram, "image.histogram")):

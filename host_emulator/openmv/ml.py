@@ -161,6 +161,13 @@ class Model:
         if len(inputs) != len(self.input_shape):
             raise ValueError("Expected %d inputs, got %d" % (len(self.input_shape), len(inputs)))
         tensors = [self._tensor(i, item) for i, item in enumerate(inputs)]
+        results = self._outputs(tensors)
+        if callback is not None:
+            return callback(self, inputs, results)
+        return results
+
+    def _outputs(self, tensors):
+        """Invoke on the input tensors: the outputs as ulab ndarrays, dequantized."""
         dev = runtime.device()
         try:
             outs = self._tflm.invoke(tensors)
@@ -176,8 +183,6 @@ class Model:
                 values = (out.astype(np.float32) - np.float32(info.zero_point)) * np.float32(
                     self.output_scale[i])
             results.append(from_numpy(values.reshape(info.shape)))
-        if callback is not None:
-            return callback(self, inputs, results)
         return results
 
     def _tensor(self, i, item):
@@ -203,3 +208,9 @@ class Model:
             item(buf, info.shape, ord(_CODES[info.dtype]))
             return np.frombuffer(buf, info.dtype).reshape(info.shape).copy()
         raise ValueError("Unsupported input type. Expected a list")
+
+
+# host-only work, run untraced under the line tracer (runtime.host_work). predict itself stays
+# traced (its callback is board code); an input that is a board callable makes _tensor run
+# traced (host_work's argument check)
+runtime.host_work_table(Model, "__init__ _tensor _outputs")

@@ -442,3 +442,8 @@ def get_fb():
     if not fb.valid:
         return None
     return image.Image._wrap(fb.store, fb.w, fb.h, fb.fmt, True)
+
+
+# host-only work, run untraced under the line tracer (runtime.host_work): a callback its wait
+# delivers (snapshot_runs_callbacks) runs traced and charged as ever (Clock.untraced)
+runtime.host_work_table(globals(), "snapshot skip_frames")

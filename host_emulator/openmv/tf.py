@@ -339,6 +339,11 @@ def _detect(model_or_path, img, **kwargs):
     return _with_model(model_or_path, lambda m: m.detect(img, **kwargs))
 
 
+# host-only work, run untraced under the line tracer (runtime.host_work): loading a model,
+# building its input and invoking it call no board code
+runtime.host_work_table(tf_model, "__init__ classify regression")
+runtime.host_work_table(globals(), "_load _classify _regression")
+
 _PUBLIC = {"load": _load, "load_builtin_model": _load_builtin_model,
            "free_from_fb": _free_from_fb, "classify": _classify, "regression": _regression,
            "segment": _segment, "detect": _detect, "tf_model": tf_model,

@@ -294,5 +294,11 @@ class ndarray:
         return fresh(fn(a), kind="unary")
 
 
-for _name, _method in _ops.methods().items():
+_OPERATORS = _ops.methods()
+for _name, _method in _OPERATORS.items():
     setattr(ndarray, _name, _method)
+# host-only work, run untraced under the line tracer (runtime.host_work; an index or value
+# that is a board object, e.g. a generator, runs traced): the methods and every operator
+runtime.host_work_table(ndarray, "reshape transpose flatten copy tobytes tolist sort byteswap "
+                        "__getitem__ __setitem__ __neg__ __pos__ __abs__ __invert__ "
+                        + " ".join(_OPERATORS))

@@ -13,6 +13,7 @@
 
 import numpy as _np
 
+from host_emulator import runtime as _runtime
 from host_emulator.openmv.ulab import _ndarray as _nd
 from host_emulator.openmv.ulab.numpy import fft as _fft
 
@@ -135,3 +136,7 @@ def spectrogram(re, *args, **kwargs):
         res = out
     dev.charge(dev.cost.fft(n) + dev.cost.ulab(n, calls=0, kind="spectrogram"))
     return res
+
+
+# host-only work, run untraced under the line tracer (runtime.host_work)
+_runtime.host_work_table(globals())

@@ -23,6 +23,7 @@ bitwise functions. Names the board has but the emulator does not model (file I/O
 
 import math as _math
 
+from host_emulator import runtime as _runtime
 from host_emulator.openmv.ulab import _ndarray as _nd
 from host_emulator.openmv.ulab._print import (  # noqa: F401  (ulab.numpy names)
     get_printoptions, ndinfo, set_printoptions)
@@ -62,6 +63,11 @@ for _name in ("load", "save", "loadtxt", "savetxt", "cross", "compress", "delete
 _LATER = {"take": _create.take, "random": _random, "bitwise_and": _bitwise.bitwise_and,
           "bitwise_or": _bitwise.bitwise_or, "bitwise_xor": _bitwise.bitwise_xor,
           "left_shift": _bitwise.left_shift, "right_shift": _bitwise.right_shift}
+
+# host-only work, run untraced under the line tracer (runtime.host_work; a call given a board
+# object, e.g. vectorize's function, runs traced): every function of the module's table
+for _table in (globals(), _LATER, vars(fft), vars(linalg)):
+    _runtime.host_work_table(_table)
 
 
 def __getattr__(name):

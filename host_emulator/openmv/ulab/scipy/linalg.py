@@ -5,6 +5,7 @@ import importlib  # scipy is imported on first use: it costs seconds at start-up
 
 import numpy as _np
 
+from host_emulator import runtime as _runtime
 from host_emulator.openmv.ulab import _ndarray as _nd
 
 
@@ -38,3 +39,7 @@ def cho_solve(L, b):
     if rhs.shape[0] != a.shape[0]:
         raise ValueError("shapes do not match")
     return _out(importlib.import_module('scipy.linalg').cho_solve((a, True), rhs), a.shape[0])
+
+
+# host-only work, run untraced under the line tracer (runtime.host_work)
+_runtime.host_work_table(globals())

@@ -7,6 +7,7 @@ import importlib  # scipy is imported on first use: it costs seconds at start-up
 
 import numpy as _np
 
+from host_emulator import runtime as _runtime
 from host_emulator.openmv.ulab import _ndarray as _nd
 
 
@@ -39,3 +40,7 @@ def sosfilt(sos, x, *, zi=None):
         res = (_nd.new(y.astype(_np.float32), dev), _nd.new(zf.astype(_np.float32), dev))
     _nd.charge(dev, 5 * signal.size * coeffs.shape[0])
     return res
+
+
+# host-only work, run untraced under the line tracer (runtime.host_work)
+_runtime.host_work_table(globals())

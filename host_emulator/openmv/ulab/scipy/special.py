@@ -5,6 +5,7 @@ import math as _math
 
 import numpy as _np
 
+from host_emulator import runtime as _runtime
 from host_emulator.openmv.ulab import _ndarray as _nd
 
 
@@ -28,3 +29,7 @@ erf = _elementwise(_math.erf)
 erfc = _elementwise(_math.erfc)
 gamma = _elementwise(_math.gamma)
 gammaln = _elementwise(_math.lgamma)
+
+
+# host-only work, run untraced under the line tracer (runtime.host_work)
+_runtime.host_work_table(globals())
