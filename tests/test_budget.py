@@ -363,3 +363,25 @@ def test_loop_failure_names_only_the_faults_that_have_a_text():
               Msg(kind="status", loop_errors=8, faults=0, fault_text="audio: MemoryError")]
     run = budget.Run(200 * 1024, 0, {"frames": 430}, "", status)
     assert not run.clean and run.failure() == "8 loop error(s): audio: MemoryError"
+
+
+def test_split_heap_window_fails_a_block_that_fits_the_area_only_at_the_boards_size(
+        tmp_path, stubs):
+    # 266,000 B fit the 276K area (276,096 B usable) as the board has it, not 10 KiB less
+    _, flash = fixture_flash(tmp_path, extra="\n")
+    main = (flash / "main.py").read_text().replace("x_size=45, y_size=30", "x_scale=0.1875")
+    (flash / "main.py").write_text("import sensor\nBIG = bytearray(266_000)\n" + main)
+    b = budget.Budget()
+    run = budget.check_heap(b, flash, tmp_path, "4.6", 5, {}, stubs, **SCAN)
+    assert run.clean
+    rows = _rows(b, "4.6")
+    assert rows["runs in the 32K+63K+276K split heap"][4] == "ok"
+    less = rows["runs in the 32K+63K+276K split heap with 1-4 KiB less in the 276K area"]
+    assert less[4] == "ok"                      # SCAN's 4 KiB margin: still room
+    b = budget.Budget()
+    budget.check_heap(b, flash, tmp_path, "4.6", 5, {}, stubs, margin=16 * 1024, step=8,
+                      workers=2)
+    less = _rows(b, "4.6")["runs in the 32K+63K+276K split heap with 1-16 KiB less in the "
+                           "276K area"]
+    assert less[4] == "OVER" and "KiB less: MemoryError: memory allocation failed, " \
+        "allocating 266000 bytes at main.py:2" in less[5]

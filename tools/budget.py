@@ -21,7 +21,8 @@ fb_alloc, the v5.0 memory pool) and the emulator's memory models (``host_emulato
    - the gate's window: the run passes at every KiB from the board's heap down to
      ``--margin`` KiB under it (one area);
    - split heap (4.6, 5.0): the same run with the free heap carved into the profile's areas
-     (30/32K, 63K, 276K; no object spans two), at the board's sizes;
+     (30/32K, 63K, 276K; no object spans two), at the board's sizes, then with 1 KiB, 2 KiB
+     ... ``--margin`` KiB less in the 276K area;
    - largest block needed: the smallest area size with which the run passes when the whole
      heap is carved into areas of that size, against the profile's largest area;
    ``--leak-frames N`` adds the leak check: the live heap (after ``gc.collect()``) sampled along

@@ -311,6 +311,9 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
                ("%d frames, %d force, %d terrain msgs" % (fit.report.get("frames", 0),
                 fit.count("force"), fit.count("terrain"))) if fit.clean
                else "at the board's sizes: %s" % fit.failure(), profile)
+    if split and fit.clean and margin >= KIB:
+        check_split_window(budget, flash, profile, frames, facts, stubs, areas, pool, margin,
+                           workers, where, lim["profile"].heap_blocks)
     # largest contiguous block: the heap carved into areas of n bytes (fences between), as
     # much heap again as the contiguous run needed, so that only the area size can fail
     big = 2 * (need or high) + 64 * KIB
@@ -342,6 +345,31 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
                    "B each%s" % ("; in the pool: " + ", ".join(sorted(pooled)) if pooled else ""),
                    profile)
     return fit
+
+
+def check_split_window(budget, flash, profile, frames, facts, stubs, areas, pool, margin,
+                       workers, where, blocks):
+    """The gate's window in the split heap: the run with the largest area 1 KiB, 2 KiB, ...
+    ``margin`` smaller (the other areas as on the board), each clean with the weights where
+    they are at the board's sizes."""
+    big = areas.index(max(areas[:-1]))
+
+    def clean_less(k):
+        less = list(areas)
+        less[big] -= k * KIB
+        run = run_board(flash, profile, 2 * sum(areas), frames, facts, stubs=stubs,
+                        layout={"areas": less})
+        fails[k] = run
+        return run.clean and run.report.get("pool") == pool
+
+    fails = {}
+    _, fail = first_failure(clean_less, range(1, margin // KIB + 1), workers)
+    area = "%dK" % (blocks[big] // KIB)
+    budget.add("GC heap", "runs in the %s with 1-%d KiB less in the %s area, profile %s" % (
+        where, margin // KIB, area, profile), "runs" if fail is None else "fails",
+        "MemoryError-free", fail is None,
+        "every KiB" if fail is None else "with %d KiB less: %s" % (fail, fails[fail].failure()),
+        profile)
 
 
 def leak_slope(flash, profile, frames, facts, stubs, samples=50):
