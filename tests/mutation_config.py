@@ -62,9 +62,9 @@ SELECT = {
     "board/lib/paw_config.py": "-k 'not mfcc'",
     "board/lib/loader.py": "-k 'app_parts or missing_force or corrupt_force'",
     # each part's own tests of test_fw_app_parts.py (and the microphone's by release)
-    "board/lib/camera.py": "-k 'camera or settl or buffered or capture'",
-    "board/lib/idle.py": "-k 'idle or fits'",
-    "board/lib/microphone.py": "-k 'microphone or overwrote or impact or audio_callback'",
+    "board/lib/camera.py": "-k 'camera or settl or buffered or capture or snapshot'",
+    "board/lib/idle.py": "-k 'idle or fit or heap'",
+    "board/lib/microphone.py": "-k 'microphone or overwrote or impact or pending or callback'",
     "board/lib/status.py": "-k 'status or hello or watchdog or reset_cause'",
     "board/lib/tasks.py": "-k 'task or short'",
 }

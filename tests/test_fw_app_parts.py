@@ -418,6 +418,14 @@ def test_samples_the_ring_overwrote_before_the_detector_read_them_are_lost_block
     assert mic._next == 9 * 512
     mic.work()                              # nothing new: nothing to do
     assert mic.dropped == 3
+    for _ in range(3):                      # 3 unread in a 4-block ring: the next slot is free
+        p.block()
+    mic.work()
+    assert mic.dropped == 3 and mic._next == 12 * 512
+    for _ in range(4):                      # 4 unread: the oldest is in the slot filled next
+        p.block()
+    mic.work()
+    assert mic.dropped == 4 and mic._next == 16 * 512
 
 
 def test_the_microphone_check_counts_lost_blocks_and_faults_silence_and_failed_callbacks():

@@ -120,10 +120,10 @@ class Microphone:
 
     def _detect(self, count, terrain):
         ring, det = self.ring, self.detector
-        # samples not yet read that the next callback may overwrite (the slot it fills next)
-        behind = count - self._next - (ring.size - ring.block)
-        if behind > 0:
-            lost = (behind + ring.block - 1) // ring.block
+        # blocks not yet read that the next callback may overwrite (the slot it fills next is
+        # gone too); count, _next and the ring's size are whole blocks (DETECT is a multiple)
+        lost = (count - self._next - ring.size) // ring.block + 1
+        if lost > 0:
             self.dropped += lost
             s = self._next + lost * ring.block
             self._next = s + (DETECT - s % DETECT) % DETECT
