@@ -277,6 +277,8 @@ _HOST_DATA = {t: True for t in (int, float, bool, complex, str, bytes, bytearray
                                 tuple, list, dict, set, frozenset, type(None), range, slice,
                                 type(Ellipsis), array.array)}
 
+_known = _HOST_DATA.get
+
 
 def _host_data(value):
     kind = type(value)
@@ -300,12 +302,12 @@ def host_work(fn):
         dev = _current
         if dev is None or dev.tracer is None:
             return fn(*args, **kwargs)
-        for value in args:
-            if not _host_data(value):
+        for value in args:          # the cached answer first: a C call, no tracer event
+            if not (_known(type(value)) or _host_data(value)):
                 return fn(*args, **kwargs)
         if kwargs:
             for value in kwargs.values():
-                if not _host_data(value):
+                if not (_known(type(value)) or _host_data(value)):
                     return fn(*args, **kwargs)
             return dev.untraced(lambda: fn(*args, **kwargs))
         return dev.untraced(fn, *args)
