@@ -435,6 +435,8 @@ def test_the_microphone_check_counts_lost_blocks_and_faults_silence_and_failed_c
     assert p.faults.bits == 0
     assert mic.open()
     mic.start()
+    mic.check()                             # none since the start
+    assert p.faults.bits == F.MICROPHONE and p.faults.text() == "microphone: no audio"
     dev.wait_until(dev.now_us() + 100000)   # blocks come in
     mic.check()
     assert p.faults.bits == 0 and mic.dropped == 0
