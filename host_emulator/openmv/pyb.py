@@ -226,6 +226,11 @@ class USB_VCP(_Stream):
         return len(got)
 
 
+# host-only work, run untraced under the line tracer (runtime.host_work): a callback delivered
+# while a full ring waits runs traced and charged as ever (Clock.untraced)
+runtime.host_work_table(USB_VCP, "send write")
+
+
 class UART(_Stream):
     """A UART; writes take their wire time at the configured baud rate."""
 
