@@ -87,6 +87,11 @@ def test_a_failing_task_is_counted_and_named_and_its_text_goes_a_period_after_it
     p.tasks.period()
     assert p.faults.bits == 0 and p.faults.text() == ""
     assert p.tasks.errors == 4
+    p.tasks.fail(T.T_CAMERA, RuntimeError("t"))
+    p.tasks.period()
+    assert p.faults.text() == "camera: RuntimeError t"
+    p.tasks.period()                    # a period without a camera failure
+    assert p.faults.bits == 0
 
 
 @pytest.mark.parametrize("task", range(7))
