@@ -145,7 +145,8 @@ def test_a_hole_under_the_boards_heap_fails_the_gate_and_sets_the_figure(tmp_pat
     bisected = float(clean[5].split("bisection ")[1].split()[0])
     assert bisected < 100                               # the bisection never saw the hole
     gate = rows["runs at every KiB of a 162.8-178.8 kB heap"]
-    assert gate[4] == "OVER" and "at 175.0 kB: MemoryError: hole at heapsize" in gate[5]
+    assert gate[4] == "OVER" and "at 175.0 kB (3.8 kB under the board's heap): MemoryError: " \
+        "hole at heapsize" in gate[5]
     assert rows["runs in the 178.8 kB heap"][4] == "ok"
     verdict, = b.verdicts(["4.4"])
     assert "CANNOT SERVE" in verdict and "runs at every KiB" in verdict

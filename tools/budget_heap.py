@@ -299,10 +299,8 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
     budget.add("GC heap", "runs at every KiB of a %s, profile %s" % (window, profile),
                "runs" if inside else "fails", "MemoryError-free", inside,
                ("one area; %d runs" % sum(1 for n in runs if board - margin <= n <= board))
-               if inside else "at %s: %s" % (kb((fail if low is not None else board)
-                                                - stub_need - shadow),
-                                             runs[fail if low is not None else board]
-                                             .failure()), profile)
+               if inside else hole(runs, board if low is None else fail, board,
+                                   stub_need + shadow), profile)
     # the run at the board's heap (split areas or the one heap): what the firmware meets there
     where = "%s split heap" % "+".join("%dK" % (b // KIB) for b in lim["profile"].heap_blocks) \
         if split else "%s heap" % kb(total)
@@ -345,6 +343,13 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
                    "B each%s" % ("; in the pool: " + ", ".join(sorted(pooled)) if pooled else ""),
                    profile)
     return fit
+
+
+def hole(runs, n, board, share):
+    """The note of a failing run in the gate's window: where, how far under the board's heap
+    (``board``, the stand-ins' ``share`` included), and the failure."""
+    return "at %s (%s under the board's heap): %s" % (kb(n - share), kb(board - n),
+                                                     runs[n].failure())
 
 
 def check_split_window(budget, flash, profile, frames, facts, stubs, areas, pool, margin,
