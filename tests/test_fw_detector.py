@@ -155,7 +155,9 @@ def test_the_detector_defaults_are_the_configuration_defaults():
 
 
 def test_a_chunk_exactly_at_the_threshold_is_quiet_and_one_count_above_triggers():
-    det = _det(ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500)
+    """The trigger rule alone (no back-dating: the chunks at 100 before it are above the lower
+    threshold, 100 x 1.6 / 3)."""
+    det = _det(ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500, lookback_ms=0)
     assert det.process(_block([0] * 512), 0) == -1          # floor 0: threshold is min_level
     assert det.threshold() == 100
     assert det.process(_block([100, -100] * 256), 512) == -1     # RMS exactly 100
@@ -164,7 +166,7 @@ def test_a_chunk_exactly_at_the_threshold_is_quiet_and_one_count_above_triggers(
     # it the onset is the first sample above the threshold, not the first at it
     block = [100, -100] * 16 + [100, -100, 100, -100, 100] + [-300, 300] * 13 + [-300]
     block += [0] * (512 - len(block))
-    det = _det(ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500)
+    det = _det(ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500, lookback_ms=0)
     assert det.process(_block([0] * 512), 0) == -1
     assert det.process(_block(block), 512) == 512 + 32 + 5
 
@@ -188,3 +190,82 @@ def test_a_floor_time_under_one_chunk_follows_the_last_chunk_exactly():
     det.process(_block([40, -40] * 256), 0)
     det.process(_block([20, -20] * 256), 512)
     assert det.floor == pytest.approx(20.0, abs=1e-4)
+
+
+
+def _soft_impact(rise_ms, onset=8000, n=24 * 512, seed=3):
+    """Noise at RMS 280 (the floor); from ``onset`` a rise at RMS ~600 (a +-600 square wave
+    under noise of 100: 2.1 x the floor, over 1.6 x and under 3 x in every chunk) for
+    ``rise_ms``, then one chunk-aligned chunk at RMS 1200 and the rise again (a soft leaf
+    impact of the virtual walk: ~2 x the floor for 20 ms before one chunk crosses 3 x)."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(0, 280, n)
+    peak = onset + rise_ms * 16
+    square = np.where(np.arange(n) % 2, 1.0, -1.0)
+    x[onset:peak + 800] = 600 * square[onset:peak + 800] + rng.normal(0, 100, peak + 800 - onset)
+    x[peak:peak + 32] = 1200 * square[:32]
+    return np.clip(np.round(x), -32768, 32767).astype(np.int16), peak
+
+
+def test_a_soft_rise_back_dates_the_onset_to_where_it_began():
+    """Rise at 2 x the floor for 22 ms, then a chunk at 4 x: the trigger is that chunk, the
+    onset the rise's first sample above the lower threshold (the rise begins mid-block, at
+    8000 = 15 x 512 + 320), not 22 ms later."""
+    pcm, peak = _soft_impact(22)
+    assert _blocks(_det(lookback_ms=0), pcm) == [peak]             # the trigger rule alone
+    det = _det()
+    assert _blocks(det, pcm) == [8000]
+    assert det.lookback == 16 and det.onsets == 1
+
+
+def test_the_look_back_reaches_into_the_previous_block():
+    """The rise begins 3 chunks before a block boundary (8096 = 16 x 512 - 96), the trigger
+    is 12 chunks after it: the onset is the first sample of the previous block's chunk (its
+    samples are gone), 8096; with a unit missing in between, this block's first chunk."""
+    pcm, peak = _soft_impact(30, onset=8096)
+    assert (peak - 8192) // 32 == 12
+    assert _blocks(_det(), pcm) == [8096]
+    det = _det()
+    out = []
+    for i in list(range(0, 7680, 512)) + [8192]:                    # the unit at 7680 lost
+        onset = det.process(_block(pcm[i:i + 512]), i)
+        if onset >= 0:
+            out.append(onset)
+    assert out == [8192]
+
+
+def test_the_look_back_is_bounded_by_lookback_ms():
+    """A rise of 60 ms before the trigger: the onset goes back 16 chunks (32 ms, the default)
+    from the triggering chunk, or 5 chunks with lookback_ms=10, not to the rise's start."""
+    pcm, peak = _soft_impact(60)
+    assert _blocks(_det(), pcm) == [peak - 16 * 32]
+    assert _blocks(_det(lookback_ms=10), pcm) == [peak - 5 * 32]
+
+
+def test_the_look_back_stops_at_the_refractory_time():
+    """An impact at 5000, then a soft rise from 12000 that began before the refractory time
+    (440 ms: quiet until 12040) ended: the onset is the first chunk after it, 12064."""
+    pcm, peak = _soft_impact(30, onset=12000, n=28 * 512)
+    pcm[5000:5064] = (8000 * np.where(np.arange(64) % 2, 1, -1)).astype(np.int16)
+    det = _det(refractory_ms=440)
+    assert _blocks(det, pcm) == [5000, 12064]
+    assert det.quiet_until == 12064 + 7040
+
+
+def test_one_dip_inside_the_rise_is_crossed_two_are_not():
+    """A leaf impact's rise dips: one chunk at 1.4 x the floor (over DIP x the lower threshold,
+    0.8 x 1.6 = 1.28 x) between rise chunks is crossed, two are not; one at 1.1 x is not."""
+    def with_dips(level, chunks):
+        pcm, peak = _soft_impact(22)
+        a = 8000 + 5 * 32                       # 5 rise chunks before the dip
+        sq = np.where(np.arange(32 * chunks) % 2, 1, -1)
+        pcm[a:a + 32 * chunks] = (level * 280 * sq).astype(np.int16)
+        return pcm, a + 32 * chunks
+    pcm, after = with_dips(1.4, 1)
+    assert _blocks(_det(), pcm) == [8000]
+    pcm, after = with_dips(1.4, 2)
+    onsets = _blocks(_det(), pcm)
+    assert len(onsets) == 1 and after <= onsets[0] <= after + 2
+    pcm, after = with_dips(1.1, 1)
+    onsets = _blocks(_det(), pcm)       # the first sample over the lower threshold there
+    assert len(onsets) == 1 and after <= onsets[0] <= after + 2 and abs(pcm[onsets[0]]) > 448

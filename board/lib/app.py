@@ -120,7 +120,7 @@ class App:
         ring = self.ring = audio_ring.AudioRing(
             (COLLECT_RING if collecting else RUN_RING) // block, block)
         self.detector = detector.Detector(d["ratio"], d["min_level"], d["refractory_ms"],
-                                          d["floor_ms"])
+                                          d["floor_ms"], d["low_ratio"], d["lookback_ms"])
         mic = self.microphone = Microphone(ring, self.detector, faults)
         sched = self.idle = Idle(cam, mic, cfg["status_ms"] * 1000)
         mic.link, mic.idle = link, sched

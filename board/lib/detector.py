@@ -2,14 +2,26 @@
 
 Each 512-sample block is cut into chunks of 32 samples (2 ms); a chunk's level is its RMS.
 The noise floor follows the quiet chunks with an exponential average (time constant
-``floor_ms``). A chunk whose level exceeds both ``ratio`` x floor and ``min_level`` triggers;
-the onset is the first sample of that chunk whose magnitude exceeds the threshold (else the
-chunk's first sample). After a trigger nothing triggers and the floor stays put for
-``refractory_ms``, so one footstep gives one onset and its tail does not raise the floor.
-The caller starts its window ``pre_trigger`` samples before the onset. The same code
-segments recorded clips on the host (through ``host_emulator.boardlib``).
+``floor_ms``). A chunk whose level exceeds both ``ratio`` x floor and ``min_level`` triggers.
+A soft impact (leaves, some snow) rises over several chunks at 1.5-3 x the floor before one
+chunk crosses the trigger threshold, up to ~30 ms after the sound began; so after a trigger
+the onset is back-dated over the chunks just before it whose levels exceed the lower
+threshold (``low_ratio / ratio`` of the trigger threshold, i.e. ``low_ratio`` x floor), a run
+that ends at the triggering chunk, where one chunk at ``DIP`` (0.8) x the lower threshold or
+more may lie between two such chunks (the rise of a leaf impact has such dips), at most
+``lookback_ms`` long (this block's chunks and the previous block's, whose levels are kept),
+never into the refractory time. The onset is the
+first sample of the onset chunk whose magnitude exceeds that chunk's threshold (the trigger
+threshold for the triggering chunk, the lower one for a back-dated chunk of this block), else
+the chunk's first sample (always for a chunk of the previous block, whose samples are gone).
+``lookback_ms = 0`` turns the back-dating off. After a trigger
+nothing triggers and the floor stays put for ``refractory_ms``, so one footstep gives one
+onset and its tail does not raise the floor. The caller starts its window ``pre_trigger``
+samples before the onset. The same code segments recorded clips on the host (through
+``host_emulator.boardlib``).
 
-    det = Detector(ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500)
+    det = Detector(ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500,
+                   low_ratio=1.6, lookback_ms=32)
     onset = det.process(block, first_sample)    # sample index, or -1
 
 A block costs a few whole-block ulab calls: the chunk levels come from one float copy of the
@@ -19,7 +31,9 @@ block's largest and smallest levels (the floor only moves between its old value 
 levels, so the threshold stays at or above ``max(ratio * min(floor, levels), min_level)``),
 the floor's 16 exponential updates are one dot product with precomputed gains (the closed
 form of ``floor += alpha * (level - floor)``). Only a block that may hold a trigger runs the
-chunk-by-chunk loop, which is then exactly the rule above.
+chunk-by-chunk loop, which is then exactly the rule above; the look-back runs once per
+trigger over at most ``lookback_ms`` of chunks. The previous block's levels are the array
+made for it (kept by reference: nothing more is allocated per block).
 """
 
 from micropython import const
@@ -27,11 +41,15 @@ from ulab import numpy as np
 
 CHUNK = const(32)
 RATE = const(16000)
+DIP = 0.8                   # a chunk inside a back-dated rise: at least this x the lower threshold
 
 
 class Detector:
-    def __init__(self, ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500):
+    def __init__(self, ratio=3.0, min_level=100, refractory_ms=300, floor_ms=500,
+                 low_ratio=1.6, lookback_ms=32):
         self.ratio = ratio
+        self.low_ratio = low_ratio
+        self.lookback = lookback_ms * RATE // (1000 * CHUNK)     # chunks
         self.min_level = min_level
         self.refractory = refractory_ms * RATE // 1000
         self.alpha = min(1.0, CHUNK * 1000 / (floor_ms * RATE))
@@ -41,6 +59,8 @@ class Detector:
         self._x = None              # float copy of a block (squared in place)
         self._gains = None          # gains for np.dot over a whole block's chunks
         self._decays = None         # (1 - alpha) ** m for m = 0 .. chunks
+        self._prev = None           # the previous block's chunk levels
+        self._prev_first = -1       # ... and its first sample
 
     def threshold(self):
         return max(self.ratio * self.floor, self.min_level)
@@ -77,6 +97,12 @@ class Detector:
         """Scan one block (int16 ndarray, length a multiple of 32) whose first sample is number
         ``first``; return the onset sample index of a new impact, or -1."""
         levels = self.levels(block)
+        onset = self._scan(block, first, levels)
+        self._prev = levels
+        self._prev_first = first
+        return onset
+
+    def _scan(self, block, first, levels):
         if self.floor < 0:
             self.floor = float(np.median(levels))
         n = len(levels)
@@ -99,11 +125,44 @@ class Detector:
             if level <= thr:
                 self.floor += self.alpha * (level - self.floor)
                 continue
-            j = 0
-            while j < CHUNK and abs(int(block[c * CHUNK + j])) <= thr:
-                j += 1
-            onset = start + (j if j < CHUNK else 0)
+            onset = self._back(block, first, levels, c, thr)
             self.quiet_until = onset + self.refractory
             self.onsets += 1
             return onset
         return -1
+
+    def _back(self, block, first, levels, c, thr):
+        """Onset sample of a trigger in chunk ``c`` at threshold ``thr``: back-dated over the
+        chunks above the lower threshold just before it (one chunk at DIP x that threshold or
+        more may lie between two of them; at most ``lookback`` chunks back, none in the
+        refractory time, the previous block's if it ends where this one begins), refined to a
+        sample in this block."""
+        low = thr * self.low_ratio / self.ratio
+        dip = low * DIP
+        quiet = self.quiet_until
+        prev = self._prev
+        m = 0                       # the previous block's chunks the walk may read
+        if prev is not None and self._prev_first + len(prev) * CHUNK == first:
+            m = len(prev)
+        b = c                       # onset chunk (negative: -k is the previous block's k-th last)
+        gap = False
+        i = c - 1
+        while i >= c - self.lookback and i >= -m and first + i * CHUNK >= quiet:
+            level = levels[i] if i >= 0 else prev[m + i]
+            if level > low:
+                b = i
+                gap = False
+            elif level > dip and not gap:
+                gap = True
+            else:
+                break
+            i -= 1
+        if b < 0:
+            return first + b * CHUNK    # the previous block's samples are gone: its first
+        if b < c:
+            thr = low
+        j = 0
+        base = b * CHUNK
+        while j < CHUNK and abs(int(block[base + j])) <= thr:
+            j += 1
+        return first + base + (j if j < CHUNK else 0)

@@ -21,6 +21,8 @@ DEFAULTS = {
         "min_level": 100,           # ... and this absolute RMS level (int16 counts)
         "refractory_ms": 300,       # one trigger per footstep (steps are >= 400 ms apart)
         "floor_ms": 500,            # time constant of the adaptive noise floor
+        "low_ratio": 1.6,           # onset back-dated over the chunks above low_ratio x floor
+        "lookback_ms": 32,          # ... just before the trigger, at most this long (0: off)
     },
     "collect": {"frame": "full", "audio": "request"},
     "status_ms": 1000,
@@ -37,6 +39,8 @@ RANGES = {
     "detector.min_level": (1, 32767),
     "detector.refractory_ms": (10, 10000),
     "detector.floor_ms": (10, 60000),
+    "detector.low_ratio": (1.0, 1000.0),
+    "detector.lookback_ms": (0, 32),    # the detector keeps one previous 32 ms unit
     "status_ms": (100, 10000),
     "watchdog_ms": (1000, 32000),   # machine.WDT takes at most 32767 ms
 }
