@@ -50,7 +50,8 @@ Contract used by the module shims (keep it stable):
 - ``dev.untraced(fn, *args)`` -> ``fn(*args)`` with the line tracer suspended: for host-only
   work inside a shim that makes many Python calls (each costs the host a tracer call
   otherwise); device time is the same either way (:meth:`Clock.untraced`). ``@host_work``
-  on a shim function does the same for every call of it.
+  on a shim function does the same for every call of it (a call given a board object runs
+  traced); ``host_work_table(namespace, names)`` applies it to a module's or class's table.
 - ``dev.serial`` -> :class:`SerialPort`, the USB CDC / UART byte stream (``queue`` with a
   timeout, ``write`` as stdout does, ``emit`` without flow control, ``take``, ``available``;
   host-side ``feed``; ``link`` for a flow-controlled host such as the pty).
