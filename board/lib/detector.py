@@ -6,17 +6,18 @@ The noise floor follows the quiet chunks with an exponential average (time const
 A soft impact (leaves, some snow) rises over several chunks at 1.5-3 x the floor before one
 chunk crosses the trigger threshold, up to ~30 ms after the sound began; so after a trigger
 the onset is back-dated over the chunks just before it whose levels exceed the lower
-threshold (``low_ratio / ratio`` of the trigger threshold, i.e. ``low_ratio`` x floor), a run
-that ends at the triggering chunk, where one chunk at ``DIP`` (0.8) x the lower threshold or
-more may lie between two such chunks (the rise of a leaf impact has such dips), at most
-``lookback_ms`` long (this block's chunks and the previous block's, whose levels are kept),
-never into the refractory time. The onset is the
-first sample of the onset chunk whose magnitude exceeds that chunk's threshold (the trigger
-threshold for the triggering chunk, the lower one for a back-dated chunk of this block), else
-the chunk's first sample (always for a chunk of the previous block, whose samples are gone).
-``lookback_ms = 0`` turns the back-dating off. After a trigger
-nothing triggers and the floor stays put for ``refractory_ms``, so one footstep gives one
-onset and its tail does not raise the floor. The caller starts its window ``pre_trigger``
+threshold (``low_ratio / ratio`` of the trigger threshold: ``low_ratio`` x floor, or
+``low_ratio / ratio`` x ``min_level`` where that is higher): a run that ends at the
+triggering chunk, where one chunk at ``DIP`` (0.8) x the lower threshold or more may lie
+between two such chunks (a leaf impact's rise has such dips), at most ``lookback_ms`` long
+(this block's chunks and, if it ends where this one begins, the previous block's, whose
+levels are kept), never into the refractory time. The onset is the first sample of the onset
+chunk whose magnitude exceeds that chunk's threshold (the trigger threshold for the
+triggering chunk, the lower one for a back-dated chunk of this block), else the chunk's first
+sample (always for a chunk of the previous block, whose samples are gone).
+``lookback_ms = 0`` turns the back-dating off. After a trigger nothing triggers and the floor
+stays put for ``refractory_ms``, so one footstep gives one onset and its tail does not raise
+the floor. The caller starts its window ``pre_trigger``
 samples before the onset. The same code segments recorded clips on the host (through
 ``host_emulator.boardlib``).
 
