@@ -86,3 +86,43 @@ def test_prepare_is_openmv_nearest_neighbour_in_place(profile):
     small = force.prepare(img, contract)
     assert (small.width(), small.height()) == (45, 30)
     assert np.array_equal(image.pixels(small), nearest(frame))
+
+
+class _OffByOne:
+    """An image whose ``scale`` lands one column short (as a float ``x_scale`` could)."""
+
+    def __init__(self, w, h):
+        self.w, self.h = w, h
+
+    def width(self):
+        return self.w
+
+    def height(self):
+        return self.h
+
+    def scale(self, x_size=None, y_size=None, x_scale=None, y_scale=None, hint=0):
+        w = x_size if x_size is not None else int(x_scale * self.w)
+        return _OffByOne(w - 1, y_size if y_size is not None else int(y_scale * self.h))
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_the_estimator_checks_the_resized_size_on_its_first_frame(profile):
+    """``estimate`` scales the frame itself (no call into ``shrink`` per frame) and checks
+    the result's size on the first frame, where ``shrink`` raises on every call."""
+    dev = runtime.Device(profile)
+    force = boardlib.load("force", flash=str(REPO / "board"), device=dev)
+
+    class Model:
+        def predict_image(self, img):
+            return [0.5, 0.5, 0.5]
+
+    contract = {"input": {"resize": {"width": 45, "height": 30, "method": "nearest"}},
+                "output": {"scaling": {"min": [0, 0, 0], "max": [2, 2, 2]}}}
+    est = force.ForceEstimator(contract, Model())
+    with pytest.raises(ValueError, match="force: resize gave 44x30, wanted 45x30"):
+        est.estimate(_OffByOne(240, 160))
+    with pytest.raises(ValueError, match="force: resize gave 44x30, wanted 45x30"):
+        force.shrink(_OffByOne(240, 160), 45, 30)
+    from host_emulator.openmv import image
+    ok = force.ForceEstimator(contract, Model())
+    assert ok.estimate(image.Image(240, 160, image.GRAYSCALE)) == [1.0, 1.0, 1.0]

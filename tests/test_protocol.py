@@ -347,3 +347,44 @@ def test_force_message_allocates_nothing_under_micropython(tmp_path):
     out = subprocess.run([str(MICROPYTHON), str(script)], capture_output=True, text=True,
                          timeout=30, check=True).stdout
     assert int(out) == 0
+
+
+class ScriptedPort:
+    """A port whose writes take what ``caps`` says, one entry per call (then everything): a
+    count (at most that many bytes taken, returned), 0, or None (nothing taken)."""
+
+    def __init__(self, caps):
+        self.caps = list(caps)
+        self.out = bytearray()
+        self.calls = 0
+
+    def write(self, buf):
+        self.calls += 1
+        cap = self.caps.pop(0) if self.caps else len(buf)
+        if not cap:
+            return cap
+        k = min(cap, len(buf))
+        self.out += bytes(buf)[:k]
+        return k
+
+
+@pytest.mark.parametrize("caps, calls, taken, dropped", [
+    ([28], 1, 28, 0), ([10], 2, 28, 0), ([10, 5], 3, 28, 0), ([None], 1, 0, 1), ([0], 1, 0, 1),
+    ([10, None], 2, 10, 1), ([27, 0], 2, 27, 1), ([1] * 28, 28, 28, 0)])
+def test_a_short_force_write_is_finished_while_the_port_takes_some_else_dropped(
+        caps, calls, taken, dropped):
+    """The force message's own path keeps the rule of every stream message (``_send`` with no
+    retries): the remainder is offered again while the port takes some; a write that takes
+    nothing drops the message (counted once) and is not retried."""
+    whole = BytePort()
+    ref, _ = board_link(whole)
+    port = ScriptedPort(caps)
+    link, _ = board_link(port)
+    link._ticks, link._low = ref._ticks, ref._low       # the same clock
+    ref.force(ref._ticks + 5, 1.5, -2.25, 30.125)
+    link.force(link._ticks + 5, 1.5, -2.25, 30.125)
+    assert (port.calls, bytes(port.out), link.dropped) == (calls, bytes(whole.out[:taken]),
+                                                            dropped)
+    link.force(link._ticks + 5, 0.0, 0.0, 0.0)         # the next one goes out whole, seq + 1
+    msgs, _ = decode_bytes(bytes(port.out[taken:]))
+    assert [(m.kind, m.seq) for m in msgs] == [("force", 1)]

@@ -31,6 +31,11 @@ def shrink(img, w, h, area=False):
         img = img.scale(x_size=w, y_size=h, hint=hint)
     else:
         img = img.scale(x_scale=w / img.width(), y_scale=h / img.height(), hint=hint)
+    return check(img, w, h)
+
+
+def check(img, w, h):
+    """``img`` if it is ``w`` x ``h`` (the scale's float arithmetic decides), else raise."""
     if img.width() != w or img.height() != h:
         raise ValueError("force: resize gave %dx%d, wanted %dx%d"
                          % (img.width(), img.height(), w, h))
@@ -45,6 +50,8 @@ class ForceEstimator:
         self.width = resize["width"]
         self.height = resize["height"]
         self.area = resize["method"] == "area"
+        self.hint = image.AREA if self.area else 0
+        self.checked = False    # the resized size, checked on the first frame (see estimate)
         self.model = model
         scaling = contract["output"]["scaling"]
         self.low = scaling["min"]
@@ -59,7 +66,14 @@ class ForceEstimator:
     def estimate(self, img):
         """[fx, fy, fz] in N: ``self.out``, the same list every call (no allocation per
         frame; copy it to keep it)."""
-        img = shrink(img, self.width, self.height, self.area)
+        w, h = self.width, self.height
+        if _HAS_SIZE:       # scale() written out: one Python call less per frame
+            img = img.scale(x_size=w, y_size=h, hint=self.hint)
+        else:
+            img = img.scale(x_scale=w / img.width(), y_scale=h / img.height(), hint=self.hint)
+        if not self.checked:    # once: the camera's frame size is set once, at open, and
+            check(img, w, h)    # the same input size scales to the same output size
+            self.checked = True
         if self.reference is not None:
             self.reference.apply(img)
         y = self.model.predict_image(img)

@@ -31,8 +31,18 @@ import time
 
 import protocol
 
+pack_into = struct.pack_into    # one global lookup per call in force() instead of two
+crc32 = binascii.crc32
+ticks_diff = time.ticks_diff
+
 _H = protocol.HEADER_SIZE
 _SMALL_PAYLOAD = const(256)
+_FORCE_N = const(12)            # FORCE payload bytes (FORCE_FMT)
+_FORCE_END = const(24)          # HEADER_SIZE + _FORCE_N: where the force frame's CRC goes
+_FORCE_LEN = const(28)          # the whole force frame
+# seq, t_us low and high halves, length, then the payload: packed from offset 4 of the force
+# frame (sync, version and type are written once)
+_FORCE_TAIL = "<HHHH" + protocol.FORCE_FMT[1:]
 _RX_SIZE = const(64)
 _REQUEST_LEN = const(17)        # HEADER_SIZE + 1 + CRC_SIZE
 _MASK = const(0x3FFFFFFF)
@@ -52,8 +62,14 @@ class Link:
         self._hi = 0
         self._small = bytearray(_H + _SMALL_PAYLOAD + protocol.CRC_SIZE)
         self._small_mv = memoryview(self._small)
-        # force, the 43 Hz message, gets its own views: its CRC region and its whole frame
-        self._force_views = (self._small_mv[2:_H + 12], self._small_mv[:_H + 12 + 4])
+        # force, the 43 Hz message, has a frame of its own: the constant header bytes written
+        # here, a view of what its CRC covers, the port's bound write, all made once
+        self._force = bytearray(_FORCE_LEN)
+        struct.pack_into(protocol.HEADER_FMT, self._force, 0, protocol.SYNC0, protocol.SYNC1,
+                         protocol.VERSION, protocol.FORCE, 0, 0, 0, _FORCE_N)
+        self._force_mv = memoryview(self._force)
+        self._force_crc = self._force_mv[2:_FORCE_END]
+        self._write = port.write
         self._bulk = None
         self._bulk_mv = None
         self._rx = bytearray(_RX_SIZE)
@@ -63,8 +79,20 @@ class Link:
     # -- device -> host -------------------------------------------------------------------
 
     def force(self, t_us, fx, fy, fz):
-        struct.pack_into(protocol.FORCE_FMT, self._small, _H, fx, fy, fz)
-        self._send(protocol.FORCE, t_us, 12, self._small, self._small_mv, 0, self._force_views)
+        # the 43 Hz message, written out flat (no helper call but the clock's): one pack_into
+        # of seq, time, length and payload into its own frame, the CRC, one write
+        self._stamp(t_us)
+        seq = self._seq
+        self._seq = (seq + 1) & 0xFFFF
+        f = self._force
+        pack_into(_FORCE_TAIL, f, 4, seq, self._lo, self._hi, _FORCE_N, fx, fy, fz)
+        pack_into("<I", f, _FORCE_END, crc32(self._force_crc))
+        k = self._write(f)
+        if k != _FORCE_LEN:                     # short: as _send with no retries
+            if k:
+                self._rest(self._force_mv, k, _FORCE_LEN, 0)
+            else:
+                self.dropped += 1
 
     def terrain(self, t_us, impact_t_us, label_index, probs):
         b = self._small
@@ -141,14 +169,15 @@ class Link:
 
     def poll_request(self):
         """Return one pending request code (REQ_HELLO, REQ_STATUS, REQ_AUDIO_CLIP) or None."""
-        port = self._port
-        room = _RX_SIZE - self._rx_n
-        if room and port.any():
-            data = port.read(room)
+        n = self._rx_n
+        if n < _RX_SIZE and self._port.any():
+            data = self._port.read(_RX_SIZE - n)
             if data:
                 k = len(data)
-                self._rx[self._rx_n:self._rx_n + k] = data
-                self._rx_n += k
+                self._rx[n:n + k] = data
+                self._rx_n = n = n + k
+        if n < 2:       # nothing to parse (the usual pass): no call into _take_request
+            return None
         return self._take_request()
 
     # -- internals ------------------------------------------------------------------------
@@ -189,7 +218,7 @@ class Link:
 
     def _stamp(self, t):
         """Set _lo/_hi to the 32-bit wire time of ticks_us reading t; advance on newer t."""
-        d = time.ticks_diff(t, self._ticks)
+        d = ticks_diff(t, self._ticks)
         v = self._low + d
         w = self._wraps + (v >> 30)
         v &= _MASK
@@ -219,14 +248,17 @@ class Link:
         self._small[o + 1:o + 1 + k] = raw
         return o + 1 + k
 
-    def _send(self, mtype, t_us, n, buf, mv, retries, views=None):
+    def _send(self, mtype, t_us, n, buf, mv, retries):
         self._stamp(t_us)
-        crc_view = views[0] if views else mv[2:_H + n]
-        size = protocol.seal(buf, crc_view, mtype, self._seq, self._lo, self._hi, n)
+        size = protocol.seal(buf, mv[2:_H + n], mtype, self._seq, self._lo, self._hi, n)
         self._seq = (self._seq + 1) & 0xFFFF
-        sent = 0
+        self._rest(mv, 0, size, retries)
+
+    def _rest(self, mv, sent, size, retries):
+        """Write ``mv[sent:size]``: what the port takes, again while it takes some; with none
+        taken, retry up to ``retries`` ms, then count the message in ``dropped``."""
         while sent < size:
-            k = self._port.write(views[1] if views and not sent else mv[sent:size])
+            k = self._port.write(mv[sent:size])
             if k:
                 sent += k
             elif retries > 0:
