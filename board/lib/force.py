@@ -53,6 +53,7 @@ class ForceEstimator:
         self.hint = image.AREA if self.area else 0
         self.checked = False    # the resized size, checked on the first frame (see estimate)
         self.model = model
+        self.predict = model.predict_image     # bound once, not looked up per frame
         scaling = contract["output"]["scaling"]
         self.low = scaling["min"]
         self.span = [scaling["max"][i] - scaling["min"][i] for i in range(3)]
@@ -76,9 +77,10 @@ class ForceEstimator:
             self.checked = True
         if self.reference is not None:
             self.reference.apply(img)
-        y = self.model.predict_image(img)
+        y = self.predict(img)
         lo, span, out = self.low, self.span, self.out
         out[0] = y[0] * span[0] + lo[0]     # no allocation per frame
         out[1] = y[1] * span[1] + lo[1]
         out[2] = y[2] * span[2] + lo[2]
         return out
+
