@@ -11,10 +11,13 @@ Times: every ``t_us`` argument (and ``impact_t_us``, ``first_sample_t_us``) is a
 times (an impact onset) are fine as long as they lie within 2**29 us (about 9 min) of the
 newest one; a status message every second keeps that.
 
-Buffers are made once: stream messages (force, terrain, status, hello) share one small
-buffer, frame and audio chunks a 4 kB one made on first use (collection mode only). A force
-message allocates nothing but the CRC's int (a small big-int on a 32-bit port when the CRC is
-2**30 or more); the others also make two short-lived memoryview slices.
+Buffers are made once: the force message (43 Hz) has a 28-byte frame of its own whose sync,
+version, type and length bytes are written at start-up, so a message is one ``pack_into`` of
+seq, time, length and payload, the CRC over a view made once and one write; the other stream
+messages (terrain, status, hello) share one small buffer, frame and audio chunks a 4 kB one
+made on first use (collection mode only). A force message allocates nothing but the CRC's int
+(a small big-int on a 32-bit port when the CRC is 2**30 or more); the others also make two
+short-lived memoryview slices.
 
 ``port.write`` on USB_VCP (``ports/stm32/usb.c``, ``pyb_usb_vcp_write`` ->
 ``usbd_cdc_tx_flow``): USB_VCP(0) is attached to the REPL, so by default it waits up to 500 ms
