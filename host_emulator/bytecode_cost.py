@@ -21,11 +21,22 @@ dict/slice/string/function) plus ``build_item`` per element, ``iter`` (``FOR_ITE
 ``GET_ITER``), ``return``, ``other``. Unknown opnames (a newer CPython) count as ``other``.
 
 Floats: with the frame of the run's first execution, a run is *float* when it loads a float
-(a constant, a local, a global, or an attribute of a plain object holding one) or divides
-with ``/``; its binary operators and comparisons then count as the float classes. The run's
-cost is fixed from that first execution on (types of board variables rarely change).
+(a constant, a local, a global, or an attribute of a plain object holding one), divides
+with ``/``, or subscripts an element that may be a float; its binary operators and
+comparisons then count as the float classes. The run's cost is fixed from that first
+execution on (types of board variables rarely change).
+
+Subscripts (the harsher reading): on MicroPython ``y[0]`` of a float ndarray or a list of
+floats is a float and arithmetic on it takes the float path (``mp_obj_float_binary_op``,
+py/objfloat.c), as the attribute form does. A subscript is an int only when the line shows
+it: the container, followed through a small model of the value stack, is a bytes/bytearray/
+str, an int-typed ``array``/``memoryview``/ndarray, or a list/tuple/dict whose element at
+the known index (or, index unknown, whose first elements) are not floats. Any other
+subscript (container unknown: a call's result, a slotted object's attribute, an empty list)
+counts as a float; inferred, since the emulator cannot see MicroPython's values.
 """
 
+import array
 import dis
 
 CLASSES = ("load", "global", "attr", "binop", "binop_float", "compare", "compare_float",
@@ -133,11 +144,15 @@ class CodeRuns:
 _FLOAT = type(1.0)
 _DIVIDE = (11, 24)              # BINARY_OP arguments of / and /=
 _LOCAL_LOADS = frozenset("LOAD_FAST LOAD_FAST_CHECK LOAD_DEREF LOAD_CLASSDEREF".split())
+_NO_PUSH = frozenset(name for name in dis.opmap
+                     if name.startswith(("STORE_", "DELETE_", "POP_JUMP_"))
+                     or name in ("POP_TOP", "RETURN_VALUE", "PRINT_EXPR"))
+_SAMPLE = 8                     # elements looked at when a list's index is unknown
 
 
 def _is_float_run(run, frame):
     f_locals = None
-    last = None                 # the object the previous instruction loaded, if known
+    stack = []                  # a model of the value stack: the objects known, else _MISSING
     for _off, name, arg, argval in run:
         value = _MISSING
         if name == "LOAD_CONST":
@@ -148,18 +163,91 @@ def _is_float_run(run, frame):
             value = f_locals.get(argval, _MISSING)
         elif name in ("LOAD_GLOBAL", "LOAD_NAME"):
             value = frame.f_globals.get(argval, _MISSING)
-        elif name in ("LOAD_ATTR", "LOAD_METHOD") and last is not _MISSING:
-            attrs = getattr(last, "__dict__", None)
-            value = attrs.get(argval, _MISSING) if type(attrs) is dict else _MISSING
+            if name == "LOAD_GLOBAL" and arg & 1:
+                stack.append(_MISSING)          # the NULL of a call
+        elif name in ("LOAD_ATTR", "LOAD_METHOD"):
+            owner = stack.pop() if stack else _MISSING
+            if owner is not _MISSING:
+                attrs = getattr(owner, "__dict__", None)
+                value = attrs.get(argval, _MISSING) if type(attrs) is dict else _MISSING
+            if name == "LOAD_METHOD":
+                stack.append(_MISSING)
+        elif name == "BINARY_SUBSCR":
+            index = stack.pop() if stack else _MISSING
+            container = stack.pop() if stack else _MISSING
+            value = _element(container, index)
+            if value is _FLOAT_ITEM:
+                return True
         elif name == "BINARY_OP" and arg in _DIVIDE:
             return True
+        elif name == "COPY":
+            value = stack[-arg] if len(stack) >= arg else _MISSING
+        elif name == "SWAP":
+            if len(stack) >= arg:
+                stack[-1], stack[-arg] = stack[-arg], stack[-1]
+            continue
+        else:
+            _other(stack, name, arg)
+            continue
         if type(value) is _FLOAT:
             return True
-        last = value
+        stack.append(value)
     return False
 
 
+def _other(stack, name, arg):
+    """The stack effect of an instruction whose result the model does not know."""
+    try:
+        net = dis.stack_effect(dis.opmap[name], arg if dis.opmap[name] >= dis.HAVE_ARGUMENT
+                               else None, jump=False)
+    except (KeyError, ValueError):
+        stack.clear()
+        return
+    if name in _NO_PUSH:
+        if net < 0:
+            del stack[net:]
+        return
+    pops = max(0, 1 - net)
+    if pops:
+        del stack[-pops:]
+    stack.extend([_MISSING] * (net + pops))
+
+
+def _element(container, index):
+    """What ``container[index]`` gives as far as the frame shows: the element itself, an
+    int or non-float marker, or :data:`_FLOAT_ITEM` (a float, or not known not to be)."""
+    kind = type(container)
+    if kind in (bytes, bytearray, str, range):
+        return _INT_ITEM
+    if kind in (list, tuple, dict):
+        if index is not _MISSING:
+            try:
+                return container[index]
+            except (IndexError, KeyError, TypeError):
+                return _FLOAT_ITEM
+        items = container.values() if kind is dict else container
+        seen = 0
+        for item in items:
+            if type(item) is _FLOAT:
+                return _FLOAT_ITEM
+            seen += 1
+            if seen >= _SAMPLE:
+                break
+        return _INT_ITEM if seen else _FLOAT_ITEM
+    if kind is memoryview:
+        return _FLOAT_ITEM if container.format in ("f", "d", "e") else _INT_ITEM
+    if kind is array.array:
+        return _FLOAT_ITEM if container.typecode in "fd" else _INT_ITEM
+    if kind.__name__ == "ndarray":          # the ulab shim's: a numpy array in its slot _a
+        dtype = getattr(getattr(container, "_a", None), "dtype", None)
+        if getattr(dtype, "kind", None) is not None:
+            return _FLOAT_ITEM if dtype.kind in "fc" else _INT_ITEM
+    return _FLOAT_ITEM
+
+
 _MISSING = object()
+_FLOAT_ITEM = object()         # a subscript that may be a float
+_INT_ITEM = object()           # a subscript known to be no float
 
 
 def add_counts(total, counts, times=1):
