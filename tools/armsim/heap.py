@@ -1,12 +1,14 @@
 """The ``make budget`` heap scenario on the Cortex-M7 instrument: the exact 32-bit GC heap peak.
 
-    python -m tools.armsim.heap [--profile 4.4] [--frames 430] [--firmware-dir DIR]
+    python -m tools.armsim.heap [--profile 4.4] [--frames 430] [--head] [--scan-window 16]
+                                [--scan-step 4] [--workers 2] [--no-scan]
 
 ``tools/budget.py`` runs board code with the stand-ins of ``tools/mpstubs`` on the 64-bit unix
 port, an upper bound of the board's heap (boxed floats, 8-byte pointers, 32-byte blocks). Here
 the same flash image (``tools.deploy.stage``), the same stand-ins (as ``.mpy``), the same control
-file (frames, impacts every 20 audio blocks, model facts) and the same measure (the smallest
-heap, 1 KiB bisection, at which boot plus the run completes clean, minus the same figure for a
+file (frames, impacts every 20 audio blocks, model facts) and the same measures (the lowest
+heap from which every KiB up to the board's runs clean, a downward scan, and the smallest heap
+at which boot plus the run completes clean, a 1 KiB bisection; each minus the same figure for a
 ``main.py`` that only imports the stand-ins, minus the host-only frame-buffer pixels) run on
 the instrument: MicroPython v1.27.0 built for the Cortex-M7 with object representation C,
 16-byte GC blocks and the **real ulab** (the stand-in ``ulab`` of ``tools/mpstubs/common`` is
@@ -26,6 +28,15 @@ Builds: ``/work/build/armsim-heap/<profile>/firmware.elf``, made by ``tools/arms
 with ``HEAP=`` (1 MiB: room for the bisection above every profile's heap; the build's heap size
 changes nothing else). The 1 KiB steps are of free bytes (16-byte blocks), so the figure is in
 the units of the profile's usable heap (``docs/budget.md``).
+
+The run is not monotone in the heap size (a 16-byte-block heap fragments differently at each
+size: on 4.4 a run can pass at N KiB and fail at N + 1), so the bisection's figure can land in
+a hole. The scan (``budget_heap.clean_from``) starts at the board's heap (the usable heap plus
+the stand-ins' share) and runs every KiB within ``--scan-window`` KiB under it and every
+``--scan-step`` KiB under that, a failure met between strides refined KiB by KiB up to the
+pass above it; ``--workers`` runs at a time (QEMU is one process per run). Its figure, "clean
+from", is the lowest heap from which every run made up to the board's passed; with a step over
+1 a hole narrower than the step under the window can be stepped over.
 """
 import argparse
 import ast
@@ -236,8 +247,12 @@ def min_free(elf, flash, profile, frames, facts, stubs, high, pool=None, **kw):
     return need, top
 
 
-def measure_profile(profile, flash, facts, stubs, frames=430, builds=BUILDS, log=None):
-    """The heap figures of one profile on the instrument (a dict; ``docs/budget.md``)."""
+def measure_profile(profile, flash, facts, stubs, frames=430, builds=BUILDS, log=None,
+                    scan=True, window=budget_heap.MARGIN, step=1, workers=1):
+    """The heap figures of one profile on the instrument (a dict; ``docs/budget.md``): the
+    bisected peak, and with ``scan`` the lowest heap from which every KiB up to the board's
+    runs clean (``budget_heap.clean_from`` from the board's heap: every KiB within ``window``
+    bytes of it, every ``step`` KiB under that, ``workers`` runs at a time)."""
     elf = firmware(profile, builds)
     total = budget_table.limits(profile)["heap"]
     say = log or (lambda *a: None)
@@ -258,10 +273,10 @@ def measure_profile(profile, flash, facts, stubs, frames=430, builds=BUILDS, log
         raise RuntimeError("armsim heap %s: the stand-ins alone do not run in 64 KiB" % profile)
     # the run cannot pass with less free heap than its largest live heap: bisect above that
     lo = max(stub_need // KIB, (max(first.report["leak"]) - first.alloc_at_start) // KIB - 1)
-    step = 16
+    stride = 16
     pool = first.report.get("pool", {})
     while True:
-        hi = lo + step
+        hi = lo + stride
         say("profile %s: run with %d KiB free ..." % (profile, hi))
         top = run_guest(elf, flash, profile, frames, facts, stubs, free=hi * KIB)
         if top.clean and top.report.get("pool") == pool:
@@ -271,16 +286,42 @@ def measure_profile(profile, flash, facts, stubs, frames=430, builds=BUILDS, log
         if hi * KIB > 2 * total + stub_need:
             raise RuntimeError("armsim heap %s: the run fails with %d KiB free: %s"
                                % (profile, hi, top.failure()))
-        lo, step = hi, 2 * step
+        lo, stride = hi, 2 * stride
+    runs = {hi * KIB: top}
+
+    def clean_at(n):        # every run made is kept: the scan reuses the bisection's
+        if n not in runs:
+            run = runs[n] = run_guest(elf, flash, profile, frames, facts, stubs, free=n)
+            if not run.clean:
+                say("profile %s: %d KiB free: %s" % (profile, n // KIB, run.failure()))
+        return runs[n].clean and runs[n].report.get("pool") == pool
+
     say("profile %s: bisecting %d..%d KiB ..." % (profile, lo, hi))
-    need = budget_heap.bisect(
-        lambda n: (lambda r: r.clean and r.report.get("pool") == pool)(
-            run_guest(elf, flash, profile, frames, facts, stubs, free=n)), lo, hi)
+    need = budget_heap.bisect(clean_at, lo, hi)
     shadow = top.report.get("fb_shadow", 0)
     peak = need - stub_need - shadow
+    # the board's heap in free bytes of the guest: the usable heap, the stand-ins' own share
+    # and their host-only pixels (the three the peak subtracts), to a whole KiB
+    board = (total + stub_need + shadow) // KIB * KIB
+    low = fail = None
+    if scan:
+        say("profile %s: scanning down from %d KiB (every KiB within %d KiB, every %d KiB "
+            "under), %d runs at a time ..." % (profile, board // KIB, window // KIB, step,
+                                               workers))
+        low, fail = budget_heap.clean_from(clean_at, board, window, step, workers)
+        if low is None:
+            raise RuntimeError("armsim heap %s: the run fails at the board's heap: %s"
+                               % (profile, runs[board].failure()))
     live = max(first.report["leak"]) - max(probe_run.report["leak"] or [0])
+    share = stub_need + shadow
     return {
         "profile": profile, "peak": peak, "usable": total, "need": need, "stand_ins": stub_need,
+        "clean_from": None if low is None else low - share,
+        "fails_at": None if fail is None else fail - share,
+        "fails_with": None if fail is None
+        else (runs[fail].failure() or "weights went to the pool"),
+        "scan_window": window,
+        "scan_step": step, "runs": len(runs),
         "fb_shadow": shadow, "live_max": live, "frames": top.report.get("frames"),
         "impacts": top.report.get("impacts"), "force_msgs": top.count("force"),
         "terrain_msgs": top.count("terrain"), "status_msgs": top.count("status"),
@@ -299,12 +340,22 @@ def stage(tmp, board=None, models=None):
 
 
 def render(results):
-    lines = ["| profile | peak (instrument, 32-bit) | usable | margin | largest live heap |"
-             " stand-ins excluded |", "|---|---|---|---|---|---|"]
+    lines = ["| profile | clean from (instrument, 32-bit) | peak, bisected | usable | margin |"
+             " largest live heap | stand-ins excluded |", "|---|---|---|---|---|---|---|"]
     for r in results:
-        lines.append("| %s | %s | %s | %s | %s | %s |" % (
-            r["profile"], budget_table.kb(r["peak"]), budget_table.kb(r["usable"]),
-            budget_table.kb(r["usable"] - r["peak"]), budget_table.kb(r["live_max"]),
+        if r.get("clean_from") is None:
+            scanned = "not scanned"
+        else:
+            scanned = "%s (every KiB%s up to the board's; %s)" % (
+                budget_table.kb(r["clean_from"]),
+                "" if r["scan_step"] == 1 else " within %s, every %d KiB under" % (
+                    budget_table.kb(r["scan_window"]), r["scan_step"]),
+                "nothing under it fails" if r["fails_at"] is None
+                else "%s fails" % budget_table.kb(r["fails_at"]))
+        figure = r["peak"] if r.get("clean_from") is None else r["clean_from"]
+        lines.append("| %s | %s | %s | %s | %s | %s | %s |" % (
+            r["profile"], scanned, budget_table.kb(r["peak"]), budget_table.kb(r["usable"]),
+            budget_table.kb(r["usable"] - figure), budget_table.kb(r["live_max"]),
             budget_table.kb(r["stand_ins"] + r["fb_shadow"])))
     return "\n".join(lines)
 
@@ -320,6 +371,14 @@ def main(argv=None):
     ap.add_argument("--json", help="also write the figures to this file")
     ap.add_argument("--head", action="store_true",
                     help="measure the committed board/ and models/ (git HEAD), not the work tree")
+    ap.add_argument("--no-scan", action="store_true",
+                    help="the bisected peak only (no downward scan from the board's heap)")
+    ap.add_argument("--scan-window", type=int, default=budget_heap.MARGIN // KIB,
+                    help="KiB under the board's heap scanned at every KiB (default 16)")
+    ap.add_argument("--scan-step", type=int, default=4,
+                    help="KiB between the scan's runs under that window (default 4; 1: every "
+                    "KiB, about 60 runs on 4.4)")
+    ap.add_argument("--workers", type=int, default=2, help="scan runs at a time (default 2)")
     a = ap.parse_args(argv)
     chosen = a.profile or list(budget_table.PROFILES)
     for p in chosen:
@@ -339,16 +398,23 @@ def main(argv=None):
             print("note: " + note)
         for p in chosen:
             r = measure_profile(p, flash, facts, stubs, a.frames, a.builds,
-                                log=lambda m: print(m, file=sys.stderr))
+                                log=lambda m: print(m, file=sys.stderr), scan=not a.no_scan,
+                                window=a.scan_window * KIB, step=a.scan_step,
+                                workers=a.workers)
             results.append(r)
-            print("profile %s: peak %s of %s usable (%d frames, %d impacts -> %d force, %d "
-                  "terrain msgs)" % (p, budget_table.kb(r["peak"]),
-                                     budget_table.kb(r["usable"]), r["frames"],
-                                     r["impacts"], r["force_msgs"], r["terrain_msgs"]))
+            print("profile %s: %speak %s (bisected) of %s usable (%d frames, %d impacts -> %d "
+                  "force, %d terrain msgs; %d runs)" % (
+                      p, "" if r["clean_from"] is None else "clean from %s%s, " % (
+                          budget_table.kb(r["clean_from"]), "" if r["fails_at"] is None
+                          else " (%s fails: %s)" % (budget_table.kb(r["fails_at"]),
+                                                    r["fails_with"])),
+                      budget_table.kb(r["peak"]), budget_table.kb(r["usable"]), r["frames"],
+                      r["impacts"], r["force_msgs"], r["terrain_msgs"], r["runs"]))
     print(render(results))
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=1))
-    return 0 if all(r["peak"] <= r["usable"] for r in results) else 1
+    return 0 if all((r["peak"] if r["clean_from"] is None else r["clean_from"]) <= r["usable"]
+                    for r in results) else 1
 
 
 if __name__ == "__main__":
