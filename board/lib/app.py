@@ -23,8 +23,13 @@ import gc
 
 from link import Link   # the heaviest module to compile: first, before the reserve below
 # the loop's parts (and what they import) too: compiled after the reserve, their small modules
-# leave holes too small for the MFCC tables (the 4.4 unix port's peak was 25 kB higher)
-import tasks, camera, idle, microphone, status  # noqa: E401,F401,I001
+# leave holes too small for the MFCC tables (the 4.4 unix port's peak was 25 kB higher); only
+# the names the app uses (a module bound here is a global slot more on the board)
+import status  # noqa: I001
+from camera import Camera
+from idle import Idle
+from microphone import Microphone, RUN_BLOCK, SAMPLES_KWARG
+from tasks import T_AUDIO, T_CAMERA, T_FORCE, T_LOOP, T_REQUESTS, Tasks, short
 
 # Start-up heap plan (docs/budget.md). Compiling modules from .py leaves small live objects
 # (bytecode, names) scattered over the heap, so the big buffers App() makes (audio ring, MFCC
@@ -44,10 +49,6 @@ import faults as F  # noqa: E402
 import loader  # noqa: E402
 import paw_config  # noqa: E402
 import protocol  # noqa: E402
-from camera import Camera  # noqa: E402
-from idle import Idle  # noqa: E402
-from microphone import Microphone, RUN_BLOCK, SAMPLES_KWARG  # noqa: E402
-from tasks import T_AUDIO, T_CAMERA, T_FORCE, T_LOOP, T_REQUESTS, Tasks, short  # noqa: E402
 
 RUN_RING = 4096         # audio ring samples in run mode: 256 ms for the detector and MFCC
 COLLECT_RING = 8192     # 512 ms: collection mode sends clips of the newest 480 ms
