@@ -1,7 +1,7 @@
 """The ``make budget`` heap scenario on the Cortex-M7 instrument: the exact 32-bit GC heap peak.
 
     python -m tools.armsim.heap [--profile 4.4] [--frames 430] [--head] [--scan-window 16]
-                                [--scan-step 4] [--workers 2] [--no-scan]
+                                [--scan-step 1] [--workers 2] [--no-scan]
 
 ``tools/budget.py`` runs board code with the stand-ins of ``tools/mpstubs`` on the 64-bit unix
 port, an upper bound of the board's heap (boxed floats, 8-byte pointers, 32-byte blocks). Here
@@ -375,9 +375,9 @@ def main(argv=None):
                     help="the bisected peak only (no downward scan from the board's heap)")
     ap.add_argument("--scan-window", type=int, default=budget_heap.MARGIN // KIB,
                     help="KiB under the board's heap scanned at every KiB (default 16)")
-    ap.add_argument("--scan-step", type=int, default=4,
-                    help="KiB between the scan's runs under that window (default 4; 1: every "
-                    "KiB, about 60 runs on 4.4)")
+    ap.add_argument("--scan-step", type=int, default=1,
+                    help="KiB between the scan's runs under that window (default 1: every KiB, "
+                    "about 60 runs on 4.4; more can step over a hole)")
     ap.add_argument("--workers", type=int, default=2, help="scan runs at a time (default 2)")
     a = ap.parse_args(argv)
     chosen = a.profile or list(budget_table.PROFILES)
