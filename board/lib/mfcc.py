@@ -37,7 +37,9 @@ for 4 frames, 680 multiply-accumulates per frame, the block views made once), on
 scan the heap from its lowest free block (docs/device_time.md). What a window allocates: one
 FFT's two arrays per pair (n_fft floats each), a few views, and at the end the blocks' energies
 and the log-mel matrix. Sums are float32 products of the same weights (a block's zeros add
-nothing).
+nothing). The FFT's two arrays need a hole on the heap: when even the automatic collection
+finds none, the owner's ``spare`` block (the terrain task takes one at start-up, in the
+unfragmented region, and again at each impact) is let go, collected and the FFT run again.
 
 ulab facts relied on (ulab ``code/`` at each release's commit: 57de23c1 = 5.1.1 for v4.4.2,
 65c941a8 = 6.5.2 for v4.5.6-9, 20f7259a = 6.7.3 for v4.6.x-v4.8.1, d1614433 = 6.12 for v5.0.0):
@@ -57,6 +59,7 @@ in ``ulab.h``). ``np.dot(matrix, matrix)`` of 2-D views follows both operands' s
 At most 2 dimensions on v4.4; float32 everywhere.
 """
 import array
+import gc
 import math
 
 from ulab import numpy as np
@@ -212,6 +215,20 @@ class MFCC:
         self._im = np.zeros(n)
         self._first = None          # the windowed first frame of a pair, waiting (in _re)
         self.frames = 0
+        self.spare = None           # a block the owner keeps for the transform (_fft)
+
+    def _fft(self, re, im=None):
+        """ulab's fft: two new n_fft arrays. When the heap has no hole for them even after
+        the automatic collection, ``spare`` (a block taken at start-up, in the unfragmented
+        region) is let go and collected, and the transform tried once more."""
+        try:
+            return np.fft.fft(re) if im is None else np.fft.fft(re, im)
+        except MemoryError:
+            if self.spare is None:
+                raise
+            self.spare = None
+            gc.collect()
+            return np.fft.fft(re) if im is None else np.fft.fft(re, im)
 
     def reset(self):
         self._power -= self._power  # zero, in place (the column and block views stay valid)
@@ -234,7 +251,7 @@ class MFCC:
             self._first = f
         else:
             self._first = None
-            self._pair(np.fft.fft(first, f), self.frames - 2, True)
+            self._pair(self._fft(first, f), self.frames - 2, True)
 
     def _pair(self, z, j, two):
         """Power spectra of frames j (real part of the transform ``z``) and j + 1 (imaginary
@@ -270,7 +287,7 @@ class MFCC:
     def coefficients(self):
         """n_mfcc MFCCs of the mean log-mel (dB) over the frames added since reset()."""
         if self._first is not None:     # an odd last frame: transformed alone
-            self._pair(np.fft.fft(self._first), self.frames - 1, False)
+            self._pair(self._fft(self._first), self.frames - 1, False)
             self._first = None
         e = np.concatenate(tuple(map(np.dot, self._mats, self._views)))
         e = np.log10(np.maximum(e, AMIN))

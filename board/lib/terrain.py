@@ -19,6 +19,10 @@ from ulab import numpy as np
 
 import mfcc as mfcc_mod
 
+# kept for the MFCC's transform (two n_fft arrays, 4 kB on 64-bit), given up when the heap has
+# no hole for them: a fragmented heap then still computes the window (docs/budget.md)
+SPARE = 5 * 1024
+
 
 
 class TerrainTask:
@@ -32,6 +36,7 @@ class TerrainTask:
         self.std = np.array(f["standardise"]["std"])
         self.frames_per_step = frames_per_step
         self._frame = np.zeros(self.mfcc.n_fft, dtype=np.int16)
+        self.mfcc.spare = bytearray(SPARE)
         self.start = -1             # first window sample of the pending impact, -1 if none
         self.onset = 0
 
@@ -41,6 +46,11 @@ class TerrainTask:
         self.onset = onset
         self.start = max(0, onset - m.pre_trigger)
         m.reset()
+        if m.spare is None:         # given up for an FFT (mfcc.MFCC._fft): taken again
+            try:
+                m.spare = bytearray(SPARE)
+            except MemoryError:
+                pass
 
     def step(self, max_frames=None):
         """Process up to ``max_frames`` (default ``frames_per_step``) frames whose samples have
