@@ -359,10 +359,10 @@ def old_firmware(tmp):
     model (the same file: not copied again)."""
     board = tmp / "old_board"
     shutil.copytree(REPO / "board", board, ignore=shutil.ignore_patterns("__pycache__"))
-    app = board / "lib" / "app.py"
-    text = app.read_text()
+    status = board / "lib" / "status.py"        # where the firmware's version is stated
+    text = status.read_text()
     assert 'FW_VERSION = "1.1.0"' in text
-    app.write_text(text.replace('FW_VERSION = "1.1.0"', 'FW_VERSION = "0.9.0"'))
+    status.write_text(text.replace('FW_VERSION = "1.1.0"', 'FW_VERSION = "0.9.0"'))
     (board / "lib" / "old_helper.py").write_text("X = 1\n")
     (board / "config.json").write_text('{"status_ms": 1000}')
     models = tmp / "old_models"
