@@ -269,3 +269,27 @@ def test_one_dip_inside_the_rise_is_crossed_two_are_not():
     pcm, after = with_dips(1.1, 1)
     onsets = _blocks(_det(), pcm)       # the first sample over the lower threshold there
     assert len(onsets) == 1 and after <= onsets[0] <= after + 2 and abs(pcm[onsets[0]]) > 448
+
+
+def test_the_look_back_includes_the_chunk_where_the_refractory_time_ends():
+    """An impact at 5024 (a chunk's first sample), 440 ms of refractory time: quiet until
+    12064, itself a chunk's first sample. A soft rise from 12000 is back-dated to that chunk,
+    12064, the first one the refractory time allows, not the one after it."""
+    pcm, peak = _soft_impact(30, onset=12000, n=28 * 512)
+    pcm[5024:5088] = (8000 * np.where(np.arange(64) % 2, 1, -1)).astype(np.int16)
+    det = _det(refractory_ms=440)
+    assert _blocks(det, pcm) == [5024, 12064]
+    assert det.quiet_until == 12064 + 7040
+
+
+def test_the_detector_keeps_its_buffers_from_block_to_block():
+    """No allocation per block: the float copy of a block and the floor's gains are made for
+    the first block of a size and kept for the next ones (quiet and loud blocks alike)."""
+    pcm, _ = _soft_impact(22)
+    det = _det()
+    det.process(_block(pcm[:512]), 0)
+    x, gains, decays = det._x, det._gains, det._decays
+    assert x is not None and gains is not None
+    for i in range(512, len(pcm) - 511, 512):
+        det.process(_block(pcm[i:i + 512]), i)
+        assert det._x is x and det._gains is gains and det._decays is decays

@@ -388,3 +388,21 @@ def test_a_short_force_write_is_finished_while_the_port_takes_some_else_dropped(
     link.force(link._ticks + 5, 0.0, 0.0, 0.0)         # the next one goes out whole, seq + 1
     msgs, _ = decode_bytes(bytes(port.out[taken:]))
     assert [(m.kind, m.seq) for m in msgs] == [("force", 1)]
+
+
+def test_requests_read_in_pieces_go_through_the_fixed_receive_buffer():
+    """The link's receive buffer is made once (64 bytes) and requests arriving a few bytes at a
+    time are copied into it in place: it never grows, whatever the host sends."""
+    frames = [encode(P.REQUEST, i, 0, bytes([code]))
+              for i, code in enumerate((P.REQ_STATUS, P.REQ_HELLO, P.REQ_AUDIO_CLIP))]
+    port = BytePort()
+    link, _ = board_link(port)
+    rx = link._rx
+    size = len(rx)
+    got = []
+    stream = b"\x00junk" + b"".join(frames)
+    for i in range(0, len(stream), 3):          # three bytes per loop pass
+        port.incoming += stream[i:i + 3]
+        got.append(link.poll_request())
+    assert [g for g in got if g is not None] == [P.REQ_STATUS, P.REQ_HELLO, P.REQ_AUDIO_CLIP]
+    assert link._rx is rx and len(rx) == size == 64
