@@ -16,7 +16,7 @@ TESTS = {
     "board/lib/protocol.py": "tests/test_protocol_golden.py tests/test_protocol.py",
     "board/lib/link.py": "tests/test_protocol_golden.py tests/test_protocol.py",
     # terrain: TFLM on librosa features (one profile) and the near-silence runs
-    "board/lib/terrain.py": "tests/test_fw_terrain.py",
+    "board/lib/terrain.py": "tests/test_fw_terrain.py tests/test_fw_mfcc_spare.py",
     "board/lib/detector.py": "tests/test_fw_detector.py tests/test_micropython_subset.py",
     "board/lib/mfcc.py": "tests/test_fw_mfcc.py tests/test_micropython_subset.py "
                          "tests/test_fw_terrain.py",
@@ -26,7 +26,7 @@ TESTS = {
     # faults: the fault set itself; the loop's runs are app.py's (and fail while app.py is being
     # rewritten: mutate.py leaves a file out whose tests fail unmutated)
     "board/lib/faults.py": "tests/test_fw_faults.py tests/test_fw_config.py",
-    "board/lib/force.py": "tests/test_fw_force.py",
+    "board/lib/force.py": "tests/test_fw_force.py tests/test_fw_reference.py",
     "board/lib/paw_config.py": "tests/test_fw_config_fields.py tests/test_fw_config.py "
                               "tests/test_micropython_subset.py",
     "board/lib/sidecar.py": "tests/test_fw_sidecar_fields.py tests/test_fw_config.py "
