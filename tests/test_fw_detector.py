@@ -242,14 +242,18 @@ def test_the_look_back_is_bounded_by_lookback_ms():
     assert _blocks(_det(lookback_ms=10), pcm) == [peak - 5 * 32]
 
 
-def test_the_look_back_stops_at_the_refractory_time():
-    """An impact at 5000, then a soft rise from 12000 that began before the refractory time
-    (440 ms: quiet until 12040) ended: the onset is the first chunk after it, 12064."""
+@pytest.mark.parametrize("impact, quiet", [(5000, 12040), (5024, 12064)])
+def test_the_look_back_stops_at_the_refractory_time(impact, quiet):
+    """An impact, then a soft rise from 12000 that began before the refractory time (440 ms)
+    ended: the onset is the first chunk the refractory time allows, 12064, whether it ends
+    inside a chunk (impact at 5000: quiet until 12040) or on a chunk's first sample (impact at
+    5024: quiet until 12064, that chunk itself, not the one after it)."""
     pcm, peak = _soft_impact(30, onset=12000, n=28 * 512)
-    pcm[5000:5064] = (8000 * np.where(np.arange(64) % 2, 1, -1)).astype(np.int16)
+    pcm[impact:impact + 64] = (8000 * np.where(np.arange(64) % 2, 1, -1)).astype(np.int16)
     det = _det(refractory_ms=440)
-    assert _blocks(det, pcm) == [5000, 12064]
-    assert det.quiet_until == 12064 + 7040
+    assert _blocks(det, pcm) == [impact, 12064]
+    assert quiet == impact + 7040 and det.quiet_until == 12064 + 7040
+
 
 
 def test_one_dip_inside_the_rise_is_crossed_two_are_not():
@@ -269,17 +273,6 @@ def test_one_dip_inside_the_rise_is_crossed_two_are_not():
     pcm, after = with_dips(1.1, 1)
     onsets = _blocks(_det(), pcm)       # the first sample over the lower threshold there
     assert len(onsets) == 1 and after <= onsets[0] <= after + 2 and abs(pcm[onsets[0]]) > 448
-
-
-def test_the_look_back_includes_the_chunk_where_the_refractory_time_ends():
-    """An impact at 5024 (a chunk's first sample), 440 ms of refractory time: quiet until
-    12064, itself a chunk's first sample. A soft rise from 12000 is back-dated to that chunk,
-    12064, the first one the refractory time allows, not the one after it."""
-    pcm, peak = _soft_impact(30, onset=12000, n=28 * 512)
-    pcm[5024:5088] = (8000 * np.where(np.arange(64) % 2, 1, -1)).astype(np.int16)
-    det = _det(refractory_ms=440)
-    assert _blocks(det, pcm) == [5024, 12064]
-    assert det.quiet_until == 12064 + 7040
 
 
 def test_the_detector_keeps_its_buffers_from_block_to_block():
