@@ -66,3 +66,36 @@ def test_full_grids_are_wider():
         n_small = np.prod([len(v) for v in small[name][1].values()])
         n_full = np.prod([len(v) for v in full[name][1].values()])
         assert n_full >= n_small
+
+
+def test_paper_protocol_cv_on_the_held_out_part_for_the_seven():
+    x, y = _data(sep=2.0)
+    names = ["k-NN", "Gaussian naive Bayes", "QDA", "Template matching"]
+    res = {r["name"]: r for r in terrain.compare(x, y, names=names, progress=False,
+                                                 protocol="paper")}
+    assert [res[n]["cv_on"] for n in names] == ["test", "test", "test", "train"]
+    # 36 held-out clips, 6 per class: each QDA fold fits ~5 samples per class in 13 dimensions
+    # and the unregularised fit (as published) fails near chance where GNB does not
+    assert res["QDA"]["cv_mean"] < 0.45 < 0.8 < res["Gaussian naive Bayes"]["cv_mean"]
+    assert res["QDA"]["search_cv_mean"] > 0.8        # on 144 clips it is fine
+    with pytest.raises(ValueError, match="protocol"):
+        terrain.compare(x, y, names=names, progress=False, protocol="nope")
+
+
+def test_full_scale_moves_c0_only_by_the_int16_reference():
+    from tools import features
+    assert terrain.MFCC_N_MELS == features._board("mfcc").DEFAULTS["n_mels"]
+    x = np.zeros((1, 13))
+    d = x - terrain.full_scale(x)
+    assert d[0, 0] == pytest.approx(np.sqrt(20) * 20 * np.log10(32768))
+    assert not d[0, 1:].any()
+
+
+def test_published_qda_fits_rank_deficient_classes():
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(0, 1, (24, 13)), np.repeat(np.arange(3), 8)
+    q = terrain.PublishedQDA().fit(x, y)
+    assert q.predict(x).shape == (24,)
+    assert (q.predict(x) == y).all()          # its own samples sit on each class's subspace
+    with pytest.raises(ValueError, match="class 2 has 1 sample"):
+        terrain.PublishedQDA().fit(x[:17], y[:17])

@@ -69,7 +69,8 @@ def _args(argv):
                             "unit-to-unit table (default: the next unit seed only)")
         s.add_argument("--split", choices=("blocks", "paper"), default="blocks",
                        help="force split: contiguous time blocks (default) or the published random "
-                            "frame split (make calibration)")
+                            "frame split (make calibration); paper also takes Table II under the "
+                            "published notebook's protocol (tools/train/terrain.py)")
     g = sub.add_parser("grid", help="full hyper-parameter searches with their cost")
     g.add_argument("--data", default="data/virtual", help="dataset directory (must exist)")
     g.add_argument("--generate", action="store_true",
@@ -242,8 +243,10 @@ def run_train(a):
         xa, ya, labels = pipeline.terrain_data(ds, a.data)
         seconds["terrain features"] = stage()
         stage = pipeline.timer()
+        # --split paper: the published protocol for Table II as well (tools/train/terrain.py)
         results = terrain.compare(xa, ya, seed=a.seed,
-                                  tflite=lambda net: export.to_tflite(net.model_))
+                                  tflite=lambda net: export.to_tflite(net.model_),
+                                  protocol="paper" if a.split == "paper" else "ours")
         net = next(r for r in results if r["name"] == terrain.NETWORK)
         _, te = terrain.holdout(ya, seed=a.seed)
         data, tex = pipeline.export_terrain(net["estimator"], xa[te])
