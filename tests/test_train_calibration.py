@@ -126,3 +126,12 @@ def test_walk_runs_the_firmware_on_another_unit():
     rows = walk.walk("models", [5], seconds=1.5)
     assert rows[0]["unit"] == 5 and rows[0]["frames_dropped"] == 0
     assert rows[0]["force_messages"] >= 40 and rows[0]["force_mag_mae_n"] > 0
+
+
+def test_the_table_says_when_table_ii_is_the_published_protocol_over_several_splits():
+    m = _metrics()
+    text, _ = calibration.render([("virtual paw", m)])
+    assert "published notebook's protocol" not in text
+    m["terrain"].update(protocol="paper", splits=5)
+    text, _ = calibration.render([("virtual paw", m)])
+    assert "Table II under the published notebook's protocol, CV means over 5 random" in text

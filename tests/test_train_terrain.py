@@ -99,3 +99,17 @@ def test_published_qda_fits_rank_deficient_classes():
     assert (q.predict(x) == y).all()          # its own samples sit on each class's subspace
     with pytest.raises(ValueError, match="class 2 has 1 sample"):
         terrain.PublishedQDA().fit(x[:17], y[:17])
+
+
+def test_compare_splits_averages_the_cv_means_of_several_splits():
+    x, y = _data(sep=1.0)
+    names = ["Gaussian naive Bayes", "Template matching"]
+    one = [terrain.compare(x, y, seed=s, names=names, progress=False, protocol="paper")
+           for s in (3, 4, 5)]
+    res = terrain.compare_splits(x, y, seed=3, splits=3, progress=False, protocol="paper",
+                                 names=names)
+    for i, r in enumerate(res):
+        assert r["cv_means"] == [run[i]["cv_mean"] for run in one]
+        assert r["cv_mean"] == pytest.approx(np.mean(r["cv_means"]))
+        assert r["split_seeds"] == [3, 4, 5]
+        assert r["test_acc"] == one[0][i]["test_acc"]

@@ -138,3 +138,18 @@ def test_stream_is_continuous_deterministic_and_has_the_impacts():
     x = whole.astype(float)
     for onset, _, _ in events:
         assert x[onset:onset + 800].std() > 3 * x[onset - 1500:onset - 100].std()
+
+
+def test_patches_shift_a_terrain_per_patch_and_are_off_by_default():
+    plain, info = microphone.clip("gravel", np.random.default_rng([5, 0]))
+    assert "patch" not in info                      # PATCHES 1: no extra draw, clips as before
+    with microphone.spread(1.0, patches=3, octaves=0.4):
+        assert microphone.patch_shift("gravel", 1) == microphone.patch_shift("gravel", 1) != 0
+        shifts = {microphone.patch_shift(t, p) for t in TERRAINS for p in range(3)}
+        assert len(shifts) == 18 and max(abs(s) for s in shifts) < 2.0
+        seen = {microphone.clip("gravel", np.random.default_rng([5, k]))[1]["patch"]
+                for k in range(30)}
+    assert seen == {0, 1, 2}
+    assert (microphone.SPREAD, microphone.PATCHES, microphone.PATCH_OCTAVES) == (1.0, 1, 0.0)
+    again, _ = microphone.clip("gravel", np.random.default_rng([5, 0]))
+    assert (again == plain).all()

@@ -71,6 +71,9 @@ def _args(argv):
                        help="force split: contiguous time blocks (default) or the published random "
                             "frame split (make calibration); paper also takes Table II under the "
                             "published notebook's protocol (tools/train/terrain.py)")
+        s.add_argument("--terrain-splits", type=int, default=1,
+                       help="Table II CV means averaged over this many random 80/20 splits "
+                            "(seeds --seed ..); models and test figures from the first")
     g = sub.add_parser("grid", help="full hyper-parameter searches with their cost")
     g.add_argument("--data", default="data/virtual", help="dataset directory (must exist)")
     g.add_argument("--generate", action="store_true",
@@ -164,6 +167,8 @@ def run_train(a):
     from tools.train import export, force, pipeline, reports, terrain
     from tools.train.metrics import force_errors
     pipeline.SPLIT["method"] = a.split
+    if a.terrain_splits < 1:
+        raise CliError("--terrain-splits %d: must be 1 or more" % a.terrain_splits)
     pipeline.REFERENCE["on"] = bool(getattr(a, "reference", False))
     clock = pipeline.timer()
     seconds = {}
@@ -244,9 +249,9 @@ def run_train(a):
         seconds["terrain features"] = stage()
         stage = pipeline.timer()
         # --split paper: the published protocol for Table II as well (tools/train/terrain.py)
-        results = terrain.compare(xa, ya, seed=a.seed,
-                                  tflite=lambda net: export.to_tflite(net.model_),
-                                  protocol="paper" if a.split == "paper" else "ours")
+        results = terrain.compare_splits(xa, ya, seed=a.seed, splits=a.terrain_splits,
+                                         tflite=lambda net: export.to_tflite(net.model_),
+                                         protocol="paper" if a.split == "paper" else "ours")
         net = next(r for r in results if r["name"] == terrain.NETWORK)
         _, te = terrain.holdout(ya, seed=a.seed)
         data, tex = pipeline.export_terrain(net["estimator"], xa[te])
@@ -258,6 +263,8 @@ def run_train(a):
                           "network, held-out test (%d clips)" % len(te))
         reports.size_accuracy(results, os.path.join(a.reports, "terrain_size_accuracy.png"))
         summary["terrain"] = {"methods": pipeline.strip(results), "labels": labels,
+                              "protocol": "paper" if a.split == "paper" else "ours",
+                              "splits": a.terrain_splits,
                               "n_clips": int(len(ya)),
                               "n_test": int(len(te)), "export": tex}
         prov = pipeline.provenance(a.data, ds, {"test_acc": net["test_acc"],

@@ -99,9 +99,14 @@ def _protocol(m):
     f = m.get("force") or {}
     d = m.get("dataset") or {}
     split = (f.get("split") or {}).get("method", "blocks")
-    return "%s frames, %s clips, split %s" % (d.get("frames", "?"), d.get("clips", "?"),
+    text = "%s frames, %s clips, split %s" % (d.get("frames", "?"), d.get("clips", "?"),
                                                "as published (random)" if split == "paper"
                                                else "by time blocks")
+    t = m.get("terrain") or {}
+    if t.get("protocol") == "paper":
+        text += ("; Table II under the published notebook's protocol, CV means over %d "
+                 "random 80/20 split(s)" % t.get("splits", 1))
+    return text
 
 
 def render(runs):

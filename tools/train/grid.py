@@ -76,7 +76,7 @@ def timer():
 def strip(results):
     """Terrain results without the fitted estimators and arrays (for JSON)."""
     keep = ("name", "cv_mean", "cv_std", "test_acc", "size_bytes", "size_kind", "search_s",
-            "n_configs", "error", "cv_on", "search_cv_mean")
+            "n_configs", "error", "cv_on", "search_cv_mean", "cv_means", "split_seeds")
     out = []
     for r in results:
         row = {k: r[k] for k in keep if k in r}

@@ -293,3 +293,24 @@ def compare(x, y, seed=0, full=False, names=None, tflite=None, progress=True, pr
             "estimator": best, "y_test": y[te], "y_pred": y_pred,
         })
     return results
+
+
+def compare_splits(x, y, seed=0, splits=1, tflite=None, progress=True, protocol="ours",
+                   names=None):
+    """:func:`compare` on ``splits`` random 80/20 splits (seeds ``seed`` .. ``seed + splits -
+    1``): the first split's results (estimator, test accuracy, size) with ``cv_mean`` the mean
+    of the splits' CV means, ``cv_std`` the mean of their fold standard deviations and
+    ``cv_means`` each split's. One split of 57 held-out clips gives a CV mean whose spread from
+    split to split (0.05-0.1, docs/calibration.md) is as large as the tolerance it is judged by."""
+    first = compare(x, y, seed=seed, tflite=tflite, progress=progress, protocol=protocol,
+                    names=names)
+    if splits <= 1:
+        return first
+    runs = [first] + [compare(x, y, seed=seed + k, tflite=lambda net: b"", progress=progress,
+                              protocol=protocol, names=names) for k in range(1, splits)]
+    for i, r in enumerate(first):
+        r["cv_means"] = [run[i]["cv_mean"] for run in runs]
+        r["cv_mean"] = float(np.mean(r["cv_means"]))
+        r["cv_std"] = float(np.mean([run[i]["cv_std"] for run in runs]))
+        r["split_seeds"] = list(range(seed, seed + splits))
+    return first

@@ -17,6 +17,11 @@ def main(argv=None):
     d.add_argument("--spread", type=float, default=None,
                    help="acoustic overlap of the terrains (default 1.0; 2.2 matches the paper's "
                         "Table II: docs/calibration.md)")
+    d.add_argument("--patches", type=int, default=None,
+                   help="recording patches per terrain (default 1; make calibration: "
+                        "docs/calibration.md)")
+    d.add_argument("--patch-octaves", type=float, default=None,
+                   help="s.d. of the patches' spectral centres in octaves (default 0)")
     d.add_argument("--force", action="store_true",
                    help="replace a dataset already in --out (it is refused otherwise)")
     p = sub.add_parser("preview", help="write the contact sheet and terrain spectrograms")
@@ -33,8 +38,13 @@ def main(argv=None):
                          hint="--force replaces it")
             if args.spread is not None and not 0.5 <= args.spread <= 5.0:
                 ap.error("--spread must be in 0.5..5")
+            if args.patches is not None and not 1 <= args.patches <= 47:
+                ap.error("--patches must be in 1..47")
+            if args.patch_octaves is not None and not 0.0 <= args.patch_octaves <= 2.0:
+                ap.error("--patch-octaves must be in 0..2")
             n, m = generate(args.out, args.frames, args.clips_per_class, args.unit, args.seed,
-                            force=args.force, spread=args.spread)
+                            force=args.force, spread=args.spread, patches=args.patches,
+                            patch_octaves=args.patch_octaves)
             print("wrote %d frames and %d clips to %s" % (n, m, args.out))
         else:
             from tools.virtual_paw.preview import preview

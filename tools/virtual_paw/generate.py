@@ -23,7 +23,7 @@ REFERENCE_FRAMES = 8            # what the firmware averages at boot (tools/trai
 
 
 def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS, unit=0, seed=0,
-             progress=True, force=False, spread=None):
+             progress=True, force=False, spread=None, patches=None, patch_octaves=None):
     """Write the dataset to directory ``out``; returns the number of (frames, clips) written.
     ``out`` must be new or empty; ``force`` replaces a dataset there (``DatasetError`` else)."""
     camera = Camera(unit)
@@ -33,6 +33,11 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
                             "frames": int(frames), "clips_per_class": int(clips_per_class),
                             "spread": microphone.SPREAD if spread is None else float(spread),
                             "unit": camera.unit.describe()}}
+    n_patches = microphone.PATCHES if patches is None else int(patches)
+    if n_patches > 1:       # (absent when 1: the default dataset's manifest is as before)
+        extra["provenance"]["patches"] = n_patches
+        extra["provenance"]["patch_octaves"] = (microphone.PATCH_OCTAVES if patch_octaves is None
+                                                else float(patch_octaves))
     t_us, poses = dataset_poses(frames, seed)
     with DatasetWriter(out, extra, force=force) as writer:
         bar = tqdm(total=len(t_us) + clips_per_class * len(TERRAINS), desc="virtual paw dataset",
@@ -45,7 +50,8 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
         for k in range(clips_per_class):
             for c, terrain in enumerate(TERRAINS):
                 rng = np.random.default_rng([int(seed), 2, c, k])
-                with microphone.spread(microphone.SPREAD if spread is None else spread):
+                with microphone.spread(microphone.SPREAD if spread is None else spread,
+                                       patches, patch_octaves):
                     samples, info = microphone.clip(terrain, rng, gain=camera.unit.mic_gain)
                 writer.add_clip(terrain, samples, **info)
                 bar.update()

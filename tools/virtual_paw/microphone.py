@@ -40,28 +40,44 @@ SPREAD = 1.0                     # widening of every terrain's frequency ranges 
 CALIBRATED_SPREAD = 2.2          # the spread that matches the paper's Table II
                                  # (docs/calibration.md)
 BODY_MIX = (0.0, 0.8)            # share of the paw-and-leg body resonance in an impact
+PATCHES = 1                      # recording patches per terrain (1: one population)
+PATCH_OCTAVES = 0.0              # spread of the patches' spectral centres (octaves, s.d.)
+_SHIFT = 0.0                     # the current impact's patch shift (octaves), set by clip()
 
 
 class spread:
     """``with microphone.spread(2.2): ...``: synthesise with another :data:`SPREAD` (restored
-    on exit); the dataset generator's ``--spread``."""
+    on exit); the dataset generator's ``--spread``. ``patches``/``octaves`` set
+    :data:`PATCHES` and :data:`PATCH_OCTAVES` the same way (the generator's ``--patches``)."""
 
-    def __init__(self, value):
+    def __init__(self, value, patches=None, octaves=None):
         self.value = float(value)
+        self.patches = None if patches is None else int(patches)
+        self.octaves = None if octaves is None else float(octaves)
 
     def __enter__(self):
-        global SPREAD
-        self.saved, SPREAD = SPREAD, self.value
+        global SPREAD, PATCHES, PATCH_OCTAVES
+        self.saved = SPREAD, PATCHES, PATCH_OCTAVES
+        SPREAD = self.value
+        PATCHES = PATCHES if self.patches is None else self.patches
+        PATCH_OCTAVES = PATCH_OCTAVES if self.octaves is None else self.octaves
         return self
 
     def __exit__(self, *exc):
-        global SPREAD
-        SPREAD = self.saved
+        global SPREAD, PATCHES, PATCH_OCTAVES
+        SPREAD, PATCHES, PATCH_OCTAVES = self.saved
+
+
+def patch_shift(terrain, patch):
+    """Spectral shift (octaves) of one recording patch of a terrain: a fixed draw per
+    (terrain, patch), from its own stream (independent of every clip's and frame's)."""
+    rng = np.random.default_rng([0xA0D1, 0x9A7C, TERRAINS.index(terrain), int(patch)])
+    return float(rng.normal(0.0, 1.0)) * PATCH_OCTAVES
 
 
 def _band(lo, hi):
     """A terrain's frequency range (Hz) widened by :data:`SPREAD` about its geometric centre."""
-    c, h = np.sqrt(lo * hi), np.sqrt(hi / lo)
+    c, h = np.sqrt(lo * hi) * 2.0 ** _SHIFT, np.sqrt(hi / lo)
     return (max(20.0, c / h ** SPREAD), min(7900.0, c * h ** SPREAD))
 
 
@@ -247,18 +263,28 @@ def to_pcm(x, gain=1.0):
 def clip(terrain, rng, gain=1.0, n=SAMPLE_RATE):
     """One 1-s int16 clip with one impact at a random time in 0.2..0.6 s, plus noise.
 
-    Returns ``(samples, info)`` with info = onset (sample), strength, snr_db.
+    Returns ``(samples, info)`` with info = onset (sample), strength, snr_db (and patch when
+    :data:`PATCHES` > 1: the clip is from one of the terrain's patches, drawn first, whose
+    spectral shift :func:`patch_shift` moves every frequency range of the impact).
     """
+    global _SHIFT
+    patch = int(rng.integers(PATCHES)) if PATCHES > 1 else None
     strength = draw_strength(rng)
-    wave = impact_wave(terrain, rng, strength)
+    _SHIFT = 0.0 if patch is None else patch_shift(terrain, patch)
+    try:
+        wave = impact_wave(terrain, rng, strength)
+    finally:
+        _SHIFT = 0.0
     snr_db = rng.uniform(*SNR_DB)
     level = np.sqrt(np.mean(wave[:1000] ** 2)) / 10 ** (snr_db / 20.0)
     x = background(rng, n, level)
     onset = int(rng.integers(int(0.2 * SAMPLE_RATE), int(0.6 * SAMPLE_RATE)))
     m = min(IMPACT_SAMPLES, n - onset)
     x[onset:onset + m] += wave[:m]
-    return to_pcm(x, gain), {"onset": onset, "strength": round(strength, 4),
-                             "snr_db": round(float(snr_db), 2)}
+    info = {"onset": onset, "strength": round(strength, 4), "snr_db": round(float(snr_db), 2)}
+    if patch is not None:
+        info["patch"] = patch
+    return to_pcm(x, gain), info
 
 
 class Stream:
