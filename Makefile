@@ -64,19 +64,32 @@ train: $(TVENV)/.installed
 grid: $(TVENV)/.installed
 	$(TPY) -m tools.train grid --data $(DATA) --generate --reports reports
 
-# issue 14: the virtual paw against the paper (published protocol: random frame split; the
-# calibrated acoustic overlap, --spread 2.2, docs/calibration.md), table in
-# reports/calibration.md; the training run itself goes to build/calibration (shipped models untouched)
-.PHONY: calibration calibration-table calibrate-paw
+# issue 14: the virtual paw against the paper (published protocol: random frame split, Table II
+# as the published notebook takes it over 5 random splits; the calibrated acoustics, CALAUDIO,
+# docs/calibration.md), table in reports/calibration.md; the training run itself goes to
+# build/calibration (shipped models untouched). A dataset made with other acoustics is replaced.
+.PHONY: calibration calibration-table calibrate-paw calibration-terrain
 CALIB     := build/calibration
 PAW       ?=
 FRAMES    ?= 400
 CALDATA   ?= data/virtual-calibrated
+CALAUDIO  := --spread 0.8 --patches 3 --patch-octaves 0.5
+CALSPLITS := --terrain-splits 5
 calibration: $(TVENV)/.installed
-	test -d $(CALDATA) || $(VPY) -m tools.virtual_paw dataset --out $(CALDATA) --spread 2.2
+	test -d $(CALDATA) && grep -q '"patch_octaves": 0.5,' $(CALDATA)/manifest.json \
+		|| $(VPY) -m tools.virtual_paw dataset --out $(CALDATA) $(CALAUDIO) --force
 	$(TPY) -m tools.train all --data $(CALDATA) --split paper --other-unit-frames 0 --no-int8 \
-		--table1-epochs 60 --models $(CALIB)/models --reports $(CALIB)/reports
+		--table1-epochs 60 $(CALSPLITS) --models $(CALIB)/models --reports $(CALIB)/reports
 	$(MAKE) calibration-table
+
+# the Table II half alone (a few minutes): the same clips (their random streams are the clips'
+# own, docs/calibration.md) with 200 frames; metrics in build/calibration-terrain/reports
+calibration-terrain: $(TVENV)/.installed
+	test -d build/calibration-terrain/data || $(VPY) -m tools.virtual_paw dataset \
+		--out build/calibration-terrain/data --frames 200 $(CALAUDIO)
+	$(TPY) -m tools.train terrain --data build/calibration-terrain/data --split paper \
+		$(CALSPLITS) --models build/calibration-terrain/models \
+		--reports build/calibration-terrain/reports
 
 calibration-table: $(VENV)/.installed
 	$(VPY) -m tools.train calibration-table --before reports/calibration_before.json \

@@ -52,17 +52,19 @@ def test_classes_overlap_like_real_ones(clips):
     assert 0.70 <= logreg <= 0.95
 
 
-def test_calibrated_spread_makes_the_classes_overlap_as_the_papers_do():
-    """With the spread that matches Table II (docs/calibration.md) the same check (librosa
-    MFCCs, 20 clips per class) lands well above chance (1/6) and well below the default
-    paw; the paper's GNB is 0.736 +- 0.127 on its 47 clips per class."""
-    with microphone.spread(microphone.CALIBRATED_SPREAD):
+def test_calibrated_acoustics_overlap_as_the_papers_training_part_does():
+    """With the acoustics fitted to Table II (docs/calibration.md: SPREAD 0.8, 3 patches per
+    terrain 0.5 octave apart) the same check (librosa MFCCs, 16 training clips per class per
+    fold) lands near the paper's searches on its 225 training clips (GNB 0.814, audioClassification
+    .ipynb@667beef cell 24): measured 0.758 / 0.817; the default paw 0.80-0.86."""
+    with microphone.spread(*microphone.CALIBRATED):
         clips = [(c, *microphone.clip(t, np.random.default_rng([11, c, k])))
                  for c, t in enumerate(TERRAINS) for k in range(CLIPS_PER_CLASS)]
-    assert microphone.SPREAD == 1.0                 # restored
+        assert {info["patch"] for _, _, info in clips} == {0, 1, 2}
+    assert (microphone.SPREAD, microphone.PATCHES) == (1.0, 1)       # restored
     gnb, logreg = _overlap(clips)
-    assert 0.35 <= gnb <= 0.75, gnb
-    assert 0.35 <= logreg <= 0.75, logreg
+    assert 0.65 <= gnb <= 0.85, gnb
+    assert 0.65 <= logreg <= 0.9, logreg
 
 
 def test_loudness_alone_does_not_separate_the_classes(clips):

@@ -15,13 +15,16 @@ def main(argv=None):
     d.add_argument("--unit", type=int, default=0, help="unit seed (which physical paw)")
     d.add_argument("--seed", type=int, default=0, help="scenario seed")
     d.add_argument("--spread", type=float, default=None,
-                   help="acoustic overlap of the terrains (default 1.0; 2.2 matches the paper's "
-                        "Table II: docs/calibration.md)")
+                   help="acoustic overlap of the terrains (default 1.0; make calibration: "
+                        "docs/calibration.md)")
     d.add_argument("--patches", type=int, default=None,
                    help="recording patches per terrain (default 1; make calibration: "
                         "docs/calibration.md)")
     d.add_argument("--patch-octaves", type=float, default=None,
                    help="s.d. of the patches' spectral centres in octaves (default 0)")
+    d.add_argument("--camera", choices=("default", "paper"), default=None,
+                   help="camera preset (default: the shipped paw's; paper: the sensor gain "
+                        "calibrated against the paper's force figures, docs/calibration.md)")
     d.add_argument("--force", action="store_true",
                    help="replace a dataset already in --out (it is refused otherwise)")
     p = sub.add_parser("preview", help="write the contact sheet and terrain spectrograms")
@@ -44,7 +47,7 @@ def main(argv=None):
                 ap.error("--patch-octaves must be in 0..2")
             n, m = generate(args.out, args.frames, args.clips_per_class, args.unit, args.seed,
                             force=args.force, spread=args.spread, patches=args.patches,
-                            patch_octaves=args.patch_octaves)
+                            patch_octaves=args.patch_octaves, camera=args.camera)
             print("wrote %d frames and %d clips to %s" % (n, m, args.out))
         else:
             from tools.virtual_paw.preview import preview

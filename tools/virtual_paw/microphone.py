@@ -37,8 +37,8 @@ SNR_DB = (3.0, 30.0)             # impact energy in its first 1000 samples over 
 
 
 SPREAD = 1.0                     # widening of every terrain's frequency ranges (log scale)
-CALIBRATED_SPREAD = 2.2          # the spread that matches the paper's Table II
-                                 # (docs/calibration.md)
+CALIBRATED = (0.8, 3, 0.5)       # (SPREAD, PATCHES, PATCH_OCTAVES) fitted to the paper's
+                                 # Table II under its protocol (docs/calibration.md)
 BODY_MIX = (0.0, 0.8)            # share of the paw-and-leg body resonance in an impact
 PATCHES = 1                      # recording patches per terrain (1: one population)
 PATCH_OCTAVES = 0.0              # spread of the patches' spectral centres (octaves, s.d.)
@@ -46,8 +46,8 @@ _SHIFT = 0.0                     # the current impact's patch shift (octaves), s
 
 
 class spread:
-    """``with microphone.spread(2.2): ...``: synthesise with another :data:`SPREAD` (restored
-    on exit); the dataset generator's ``--spread``. ``patches``/``octaves`` set
+    """``with microphone.spread(0.8, 3, 0.5): ...``: synthesise with another :data:`SPREAD`
+    (restored on exit); the dataset generator's ``--spread``. ``patches``/``octaves`` set
     :data:`PATCHES` and :data:`PATCH_OCTAVES` the same way (the generator's ``--patches``)."""
 
     def __init__(self, value, patches=None, octaves=None):
