@@ -85,6 +85,7 @@ calibration: $(TVENV)/.installed
 # the Table II half alone (a few minutes): the same clips (their random streams are the clips'
 # own, docs/calibration.md) with 200 frames; metrics in build/calibration-terrain/reports
 calibration-terrain: $(TVENV)/.installed
+	mkdir -p build/calibration-terrain
 	test -d build/calibration-terrain/data || $(VPY) -m tools.virtual_paw dataset \
 		--out build/calibration-terrain/data --frames 200 $(CALAUDIO)
 	$(TPY) -m tools.train terrain --data build/calibration-terrain/data --split paper \
