@@ -293,6 +293,28 @@ def test_the_firmwares_calls_are_not_charged_below_the_instrument(profile):
     assert not short, short
 
 
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_every_run_time_call_of_the_firmware_is_measured_at_its_shape(profile):
+    """Every ulab call the firmware makes after boot (a 3 device-s walk and an MFCC window;
+    tools/armsim/firmware_calls.coverage) is charged as the kind, units and calls of an
+    instrument case with a committed row, or, where the data decide its units (the ring's
+    copy across its wrap, the detector's chunks past the refractory time), lies between two
+    such cases: a call at a shape nobody measured is charged by a kind's two parameters,
+    which miss small and strided calls (log10 over a (20, 2) view: 18.9 us of the table
+    against 6.2 k instructions plus its allocation on the instrument). Before the cases of
+    17 December, 16 of the window's and walk's calls had none: ten of the thirteen mel-block
+    dots, the ring's wrap copies (whose kind then charged 17 % under the instrument at one
+    sample) and the detector's dot, max and min over fewer than 16 chunks."""
+    from tools.armsim import firmware_calls
+    rows = firmware_calls.coverage(profile)
+    assert len(rows) > 40, rows      # the walk and the window ran
+    missing = ["%s (%s, %d units, in %s) has no instrument case: add one to "
+               "tools/armsim/cases.FW_CASES and measure it (python -m tools.armsim.add_kinds "
+               "--cases firmware)" % (site, kind, units, function)
+               for site, function, kind, units, calls, names in rows if not names]
+    assert not missing, "\n".join(missing)
+
+
 def test_the_cost_model_reads_tables_with_and_without_measured_sizes():
     """A kind's ``at`` (instructions measured at one size, the firmware's) raises a call of
     exactly those units to it, never lowers one; a table without ``at`` or without the

@@ -201,9 +201,12 @@ def window_device_ms(profile, costs):
 # shapes (tools/armsim/cases.FW_CASES: the mel blocks' concatenation and log10 of (20, 4) at
 # the instrument's counts, in-place calls with a scalar a kind of their own, views at the
 # largest of their forms; docs/device_time.md "The firmware's calls at their sizes"): central
-# 2.044 / 2.105 ms, pessimistic 3.416 / 3.510 ms.
-WINDOW_CENTRAL_MS = {"4.4": 2.045, "5.0": 2.106}
-WINDOW_PESSIMISTIC_MS = {"4.4": 3.417, "5.0": 3.511}
+# 2.044 / 2.105 ms, pessimistic 3.416 / 3.510 ms. With the pair's B and D made by additions
+# (b += b; b -= a: the sign of B flips, its square is the same to the bit; four scalar calls
+# fewer) and every mel block's dot measured at its shape (the dot kind refitted on them):
+# central 2.028 / 2.089 ms, pessimistic 3.381 / 3.474 ms.
+WINDOW_CENTRAL_MS = {"4.4": 2.029, "5.0": 2.090}
+WINDOW_PESSIMISTIC_MS = {"4.4": 3.382, "5.0": 3.475}
 WINDOW_TARGET_MS = 2.0
 
 
@@ -216,9 +219,10 @@ def test_window_device_time_is_pinned(profile):
     assert pessimistic <= WINDOW_PESSIMISTIC_MS[profile], pessimistic
 
 
-@pytest.mark.xfail(strict=True, reason="2.044 / 2.105 ms central on 4.4 / 5.0 since the "
+@pytest.mark.xfail(strict=True, reason="2.028 / 2.089 ms central on 4.4 / 5.0 since the "
                    "kinds were measured at the firmware's shapes (docs/device_time.md, 'The "
-                   "firmware's calls at their sizes'); 1.922 / 1.978 ms under the kinder table")
+                   "firmware's calls at their sizes'; 'The window at ulab's floor'); "
+                   "1.922 / 1.978 ms under the kinder table")
 @pytest.mark.parametrize("profile", ["4.4", "5.0"])
 def test_window_within_2_ms_central(profile):
     """Issue 13's target (docs/device_time.md, the MFCC of a window)."""

@@ -298,9 +298,9 @@ class MFCC:
         d = im[self._nk]
         a += b                      # Zr[k] + Zr[n - k]
         c -= d                      # Zi[k] - Zi[n - k]
-        b *= -2.0
-        b += a                      # Zr[k] - Zr[n - k]
-        d *= 2.0
+        b += b
+        b -= a                      # Zr[n - k] - Zr[k]: minus (Zr[k] - Zr[n - k]), same square
+        d += d
         d += c                      # Zi[k] + Zi[n - k]
         b *= b
         d *= d

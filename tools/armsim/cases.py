@@ -186,6 +186,7 @@ FFT_CASES = [c for n in FFT_SIZES for c in (
 # and ``sum(axis=1)`` of the (20, 4) energies; terrain.py's standardisation (13 in place)
 _SPEC = "re = np.linspace(0, 1, 512); a = re[1:256]; b = re[511:256:-1]"
 _COLS = _SPEC + "; P = np.zeros((255, 4)); q = P[:, 1]"
+_RING = "s = np.zeros(1000, dtype=np.int16); o = np.zeros(1000, dtype=np.int16)"
 FW_CASES = [
     ("fw_imul_scalar_16", 16, "s = np.linspace(0, 1, 16)", "s *= 0.17"),
     ("fw_dot_16_16", 16, "g = np.linspace(0, 1, 16); v = np.linspace(1, 2, 16)",
@@ -225,6 +226,29 @@ FW_CASES = [
      "c = np.dot(d, e)"),
     ("fw_isub_13", 16, "x = np.linspace(0, 1, 13); m = np.linspace(1, 2, 13)", "x -= m"),
     ("fw_idiv_13", 16, "x = np.linspace(0, 1, 13); s = np.linspace(1, 2, 13)", "x /= s"),
+] + [   # added after the rows above were measured (last, so that those meet the heap they met)
+    ("fw_iadd_neg_neg_255", 16, _SPEC, "b += b"),
+    ("fw_isub_neg_view_255", 16, _SPEC, "b -= a"),
+] + [   # the other mel blocks of the default features (mfcc.mel_blocks): (bands, bins) on rows
+    ("fw_dot_%dx%d_rows" % (r, w), 16,
+     "m = np.zeros((%d, %d)); P = np.zeros((255, 4)); v = P[100:%d]" % (r, w, 100 + w),
+     "c = np.dot(m, v)")
+    for r, w in ((2, 14), (2, 18), (2, 22), (2, 29), (1, 29), (1, 33), (1, 36), (1, 41),
+                 (1, 47), (1, 53))
+] + [   # sizes that depend on the data: the smallest and largest the firmware can make
+    # the audio ring's copy across its wrap (audio_ring.window: 1..999 samples either side)
+    ("fw_assign_i16_wrap_1", 16, _RING, "o[:1] = s[999:]"),
+    ("fw_assign_i16_wrap_999", 16, _RING, "o[1:] = s[:999]"),
+    # the detector's chunks past the refractory time (detector._scan: 1..16 of 16)
+    ("fw_max_view_1", 16, "l = np.linspace(1, 2, 16); r = l[15:]", "c = np.max(r)"),
+    ("fw_min_view_1", 16, "l = np.linspace(1, 2, 16); r = l[15:]", "c = np.min(r)"),
+    ("fw_dot_view_1", 16, "g = np.linspace(0, 1, 16); v = np.linspace(1, 2, 16); "
+     "h = g[15:]; r = v[15:]", "c = np.dot(h, r)"),
+    # the ml backend's (4.6 and 5.0: backend.predict_image / predict_vector): the outputs
+    # flattened, terrain's 13 features made an array
+    ("fw_flatten_1x3", 16, "o = np.zeros((1, 3))", "r = o.flatten()"),
+    ("fw_flatten_1x6", 16, "o = np.zeros((1, 6))", "r = o.flatten()"),
+    ("fw_array_nd_13", 16, "v = np.linspace(0, 1, 13)", "x = np.array(v)"),
 ]
 
 CASES = LINE_CASES + ULAB_CASES + ALLOC_CASES + INTBUFFER_CASES + FFT_CASES + FW_CASES

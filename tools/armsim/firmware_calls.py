@@ -1,6 +1,7 @@
 """The ulab (and ``utils``) calls the firmware makes under the emulator, by kind, size and site.
 
     python -m tools.armsim.firmware_calls [--profile 4.4] [--seconds 10] [--costs central]
+        [--coverage]
 
 Runs the walk of ``tools/benchmarks/firmware.py``'s ``frame_costs`` (the plain, impact and
 status frames) and the MFCC window of ``tests/test_fw_mfcc.py``'s harness with
@@ -21,14 +22,17 @@ BOARD = os.sep + "board" + os.sep
 
 
 def _site():
+    """``(site, function)`` of the board line that made the charge: ``"file:line code"`` and
+    the board function it is in (``("?", "?")`` outside board code, e.g. a test harness)."""
     f = sys._getframe(2)
     while f is not None:
         name = f.f_code.co_filename
         if BOARD in name or "paw-bench-" in name:      # board/ or the staged flash
             line = linecache.getline(name, f.f_lineno).strip()
-            return "%s:%d %s" % (os.path.basename(name), f.f_lineno, line[:70])
+            return ("%s:%d %s" % (os.path.basename(name), f.f_lineno, line[:70]),
+                    f.f_code.co_name)
         f = f.f_back
-    return "?"
+    return "?", "?"
 
 
 class Recorder:
@@ -36,6 +40,14 @@ class Recorder:
 
     def __init__(self):
         self.rows = collections.defaultdict(lambda: [0, 0.0])    # key -> [calls, us]
+        self.functions = {}                                      # site -> board function
+
+    def add(self, kind, units, calls, us):
+        site, function = _site()
+        self.functions[site] = function
+        row = self.rows[(site, kind, units, calls)]
+        row[0] += 1
+        row[1] += us
 
     def __enter__(self):
         self._ulab, self._fft = cost_model.CostModel.ulab, cost_model.CostModel.fft
@@ -43,16 +55,12 @@ class Recorder:
 
         def wrapped_ulab(model, n_elements, calls=1, kind="binary"):
             us = ulab(model, n_elements, calls, kind)
-            row = rec.rows[(_site(), kind, n_elements, calls)]
-            row[0] += 1
-            row[1] += us
+            rec.add(kind, n_elements, calls, us)
             return us
 
         def wrapped_fft(model, n_points, imaginary=False):
             us = fft(model, n_points, imaginary)
-            row = rec.rows[(_site(), "fft" + ("+fft_im" if imaginary else ""), n_points, 1)]
-            row[0] += 1
-            row[1] += us
+            rec.add("fft" + ("+fft_im" if imaginary else ""), n_points, 1, us)
             return us
         cost_model.CostModel.ulab, cost_model.CostModel.fft = wrapped_ulab, wrapped_fft
         return self
@@ -77,6 +85,60 @@ def window(profile, costs):
     return rec, ms
 
 
+# Board functions that run before the first frame (tables and buffers made once): their calls
+# are on no deadline path, so their shapes need no instrument row of their own.
+BOOT_FUNCTIONS = frozenset(("<module>", "__init__", "mel_blocks", "_band", "hann",
+                            "dct_matrix"))
+# Calls whose units the data decide, not the code (the audio ring's copy across its wrap,
+# 1..999 samples a side; the detector's chunks past the refractory time, 1..16): covered by
+# measured cases of the kind at or below and at or above the call's units.
+DATA_SIZED = frozenset((("audio_ring.py", "window"), ("detector.py", "_scan"),
+                        ("detector.py", "_quiet")))
+
+
+def measured_shapes(profile):
+    """{(kind, units, calls): [case, ...]}: what each instrument case with a fresh-heap row in
+    ``tools/armsim/costs_<profile>.json`` is charged as (``case_charges``)."""
+    import json
+    from tools.armsim import cases
+    with open(os.path.join(os.path.dirname(__file__), "costs_%s.json" % profile)) as f:
+        rows = json.load(f)["clean_ops"]
+    shapes = collections.defaultdict(list)
+    for name, *_ in cases.CLEAN_CASES:
+        if name in rows:
+            for key in case_charges(profile, name):
+                shapes[key].append(name)
+    return shapes
+
+
+def coverage(profile, seconds=3.0):
+    """The firmware's run-time ulab calls (a walk of ``seconds`` device-s and an MFCC window;
+    not those of ``BOOT_FUNCTIONS``) with the instrument cases that measure each: a list of
+    ``(site, function, kind, units, calls, cases)``, ``cases`` empty when none does. A call is
+    covered by a case charged as the same kind, units and calls; one of ``DATA_SIZED`` by
+    cases of its kind and calls on both sides of its units."""
+    shapes = measured_shapes(profile)
+    sizes = collections.defaultdict(list)
+    for (kind, units, calls), names in shapes.items():
+        sizes[(kind, calls)].extend((units, n) for n in names)
+    out, seen = [], set()
+    for rec in (walk(profile, seconds, "central")[0], window(profile, "central")[0]):
+        for (site, kind, units, calls) in rec.rows:
+            function = rec.functions[site]
+            if function in BOOT_FUNCTIONS or site == "?" or (site, kind, units) in seen:
+                continue
+            seen.add((site, kind, units))
+            names = list(shapes.get((kind, units, calls), ()))
+            if not names and (site.split(":")[0], function) in DATA_SIZED:
+                have = sizes.get((kind, calls), ())
+                below = [n for u, n in have if u <= units]
+                above = [n for u, n in have if u >= units]
+                if below and above:
+                    names = [below[0], above[0]]
+            out.append((site, function, kind, units, calls, names))
+    return out
+
+
 def report(rec, per, label):
     total = sum(us for _, us in rec.rows.values())
     print("== %s: %.1f us of ulab charges%s"
@@ -90,12 +152,21 @@ def main(argv=None):
     ap.add_argument("--profile", default="4.4")
     ap.add_argument("--seconds", type=float, default=10)
     ap.add_argument("--costs", default="central")
+    ap.add_argument("--coverage", action="store_true",
+                    help="also list each run-time call with the instrument cases measuring it")
     a = ap.parse_args(argv)
     rec, frames = walk(a.profile, a.seconds, a.costs)
     report(rec, frames, "walk %s, %g device-s, %d frames" % (a.profile, a.seconds, frames))
     rec, ms = window(a.profile, a.costs)
     report(rec, 1, "MFCC window %s (%.3f ms; the harness's MFCC() and samples included)"
            % (a.profile, ms))
+    if a.coverage:
+        rows = coverage(a.profile, min(a.seconds, 3.0))
+        print("== run-time calls and the instrument cases that measure them (%d calls, %d "
+              "without)" % (len(rows), sum(1 for r in rows if not r[5])))
+        for site, function, kind, units, calls, names in rows:
+            print("%-14s n=%-5d %-60s %s" % (kind, units, site[:60],
+                                            ", ".join(names[:2]) or "-- NO CASE"))
 
 
 if __name__ == "__main__":

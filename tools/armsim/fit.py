@@ -34,7 +34,8 @@ KINDS = {
                 ("fw_iadd_neg_view_255", 255), ("fw_imul_neg_neg_255", 255),
                 ("fw_imul_view_view_255", 255), ("fw_iadd_col_neg_255", 255),
                 ("fw_iadd_col_view_255", 255), ("fw_isub_self_255x4", 1020),
-                ("fw_imul_f_512", 512), ("fw_isub_13", 13), ("fw_idiv_13", 13)],
+                ("fw_imul_f_512", 512), ("fw_isub_13", 13), ("fw_idiv_13", 13),
+                ("fw_iadd_neg_neg_255", 255), ("fw_isub_neg_view_255", 255)],
     # in place with a scalar operand (ulab makes the scalar an array first: ~900 instructions
     # more a call than an array operand at 16 elements); was ``inplace``
     "inplace_scalar": [("ulab_imul_scalar_512", 512), ("ulab_imul_scalar_1350", 1350),
@@ -46,7 +47,8 @@ KINDS = {
     "maximum": [("ulab_maximum_20", 20), ("ulab_maximum_512", 512)],
     "reduce": [("ulab_sum_16", 16), ("ulab_sum_256", 256), ("ulab_sum_512", 512),
                ("ulab_mean_32", 32), ("ulab_max_16", 16), ("ulab_max_512", 512),
-               ("ulab_min_16", 16), ("ulab_sum_axis1_16x32", 512)],
+               ("ulab_min_16", 16), ("ulab_sum_axis1_16x32", 512),
+               ("fw_max_view_1", 1), ("fw_min_view_1", 1)],
     "median": [("ulab_median_16", 16), ("ulab_median_64", 64)],
     # the FFT over sizes (cases.FFT_CASES, units: points): fixed from the small sizes, the rest
     # per point and per point-stage (SWEEP_KINDS); the first table had ulab_fft_512 and
@@ -62,7 +64,12 @@ KINDS = {
             # the firmware's (cases.FW_CASES): the detector's floor, mel blocks on row views
             # of the power buffer, the DCT
             ("fw_dot_16_16", 16), ("fw_dot_3x13_rows", 156), ("fw_dot_2x36_rows", 288),
-            ("fw_dot_1x59_rows", 236), ("fw_dot_13x20_20", 260)],
+            ("fw_dot_1x59_rows", 236), ("fw_dot_13x20_20", 260),
+            # the other ten mel blocks, and the detector's floor over its last chunk
+            ("fw_dot_2x14_rows", 112), ("fw_dot_2x18_rows", 144), ("fw_dot_2x22_rows", 176),
+            ("fw_dot_2x29_rows", 232), ("fw_dot_1x29_rows", 116), ("fw_dot_1x33_rows", 132),
+            ("fw_dot_1x36_rows", 144), ("fw_dot_1x41_rows", 164), ("fw_dot_1x47_rows", 188),
+            ("fw_dot_1x53_rows", 212), ("fw_dot_view_1", 1)],
     # np.linalg.norm (the detector's chunk levels; charged as ``binary`` before: 37-41
     # instructions an element where the instrument counts ~23)
     "norm": [("ulab_norm_32", 32), ("ulab_norm_axis1_2x4", 8), ("ulab_norm_axis1_16x32", 512)],
@@ -74,9 +81,13 @@ KINDS = {
     "frombuffer": [("ulab_frombuffer_int16_1024B", 0), ("ulab_frombuffer_uint8_1350B", 0)],
     "copy": [("ulab_copy_32", 32), ("ulab_array_from_i16_32", 32),
              ("ulab_array_from_i16_512", 512), ("ulab_copy_512", 512),
-             ("ulab_array_from_nd_5140", 5140), ("ulab_copy_5140", 5140)],
+             ("ulab_array_from_nd_5140", 5140), ("ulab_copy_5140", 5140),
+             # the ml backend's outputs flattened, terrain's features made an array
+             ("fw_flatten_1x3", 3), ("fw_flatten_1x6", 6), ("fw_array_nd_13", 13)],
     "assign": [("ulab_assign_f_32", 32), ("ulab_assign_f_512", 512),
-               ("ulab_assign_i16_512", 512), ("ulab_assign_u8_to_float_1350", 1350)],
+               ("ulab_assign_i16_512", 512), ("ulab_assign_u8_to_float_1350", 1350),
+               # the audio ring's copy across its wrap, int16 views, 1 and 999 samples
+               ("fw_assign_i16_wrap_1", 1), ("fw_assign_i16_wrap_999", 999)],
     "from_list": [("ulab_list_to_ndarray_13", 13), ("ulab_list_to_ndarray_100", 100),
                   ("ulab_list_to_ndarray_512", 512), ("ulab_list_to_ndarray_2570", 2570),
                   ("ulab_list2d_to_ndarray_20x257", 5140)],
@@ -119,7 +130,8 @@ AT_CASES = {"math": [("fw_log10_20x4", 80)],
                        ("fw_max_16", 16), ("fw_min_16", 16)],
             "concatenate": [("fw_concatenate_13x4", 80)],
             "inplace": [("fw_isub_self_255x4", 1020), ("fw_isub_13", 13), ("fw_idiv_13", 13)],
-            "dot": [("fw_dot_3x13_rows", 156)]}
+            "dot": [("fw_dot_3x13_rows", 156), ("fw_dot_13x20_20", 260), ("fw_dot_view_1", 1)],
+            "copy": [("fw_array_nd_13", 13)]}
 CHECKS = {      # case -> [(kind, units), ...] the emulator charges for it besides its line
     "line_alloc_bytearray64": [], "stmt_alloc_bytearray16": [], "stmt_alloc_bytearray1024": [],
     "stmt_tuple3": [], "line_method_call_threshold": [],
