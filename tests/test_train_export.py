@@ -156,3 +156,24 @@ def test_the_recipe_returns_a_model_on_raw_inputs_that_learns():
     assert model.count_params() == 24_755 and len(hist.history["loss"]) == 8
     baseline = np.abs(y[384:] - y[:384].mean(0)).mean()
     assert np.abs(force.predict(model, x[384:]) - y[384:]).mean() < 0.8 * baseline
+
+
+def test_the_published_recipe_decays_the_rate_and_takes_keras_default_l2():
+    """--recipe paper (make calibration): forceEstimation.ipynb's batch 1,024, lr 0.01 x0.98
+    every 25 steps, patience 200 / min_delta 1e-4, L2 0.01, raw pixel/255 inputs."""
+    r = force.PAPER_RECIPE
+    assert (r["batch"], r["lr"], r["decay"], r["epochs"], r["patience"], r["min_delta"],
+            r["l2"], r["standardise"]) == (1024, 1e-2, (25, 0.98), 1000, 200, 1e-4, 1e-2, False)
+    assert force.RECIPES["default"] is force.RECIPE
+    rng = np.random.default_rng(1)
+    y = rng.random((512, 3)).astype(np.float32)
+    x = 0.4 + 0.05 * (y @ rng.standard_normal((3, 1350))) + 0.01 * rng.standard_normal((512, 1350))
+    x = x.reshape(512, 30, 45, 1).astype(np.float32)
+    force.seed_everything(0)
+    model, hist = force.train(force.CHOSEN, x[:384], y[:384], x[384:], y[384:],
+                              dict(r, epochs=60, batch=64))
+    steps = int(model.optimizer.iterations)                 # 6 a epoch (384 / 64)
+    assert steps == 6 * len(hist.history["loss"]) and steps >= 25
+    assert float(model.optimizer.learning_rate) == pytest.approx(0.01 * 0.98 ** (steps // 25))
+    dense = [ly for ly in model.layers if ly.__class__.__name__ == "Dense"]
+    assert [float(ly.kernel_regularizer.l2) for ly in dense[:-1]] == pytest.approx([0.01, 0.01])

@@ -155,3 +155,24 @@ def test_batched_render_equals_single_frames(cam):
     batch = cam.render_batch(poses)
     assert batch.shape == (2, 160, 240) and batch.dtype == np.uint8
     assert np.array_equal(batch[1], cam.render(*poses[1]))
+
+
+def test_the_paper_preset_raises_only_the_sensor_noise():
+    """``make calibration``'s camera (preset "paper", docs/calibration.md): the same mean frame,
+    the shot-noise variance times its gain; the default paw keeps sqrt(1 + 0.04 I)."""
+    from tools.virtual_paw.camera import PRESETS
+    default, paper = Camera(0), Camera(0, preset="paper")
+    g = PRESETS["paper"]["noise_gain"]
+    assert PRESETS["default"]["noise_gain"] == 1.0 and g > 1.0
+    assert np.array_equal(default.render(10, -5, 60), paper.render(10, -5, 60))   # no rng
+    flat = default.light > 150                                    # bright background pixels
+    var = {}
+    for name, c in (("default", default), ("paper", paper)):
+        frames = np.stack([c.render(rng=np.random.default_rng(i)).astype(np.float64)
+                           for i in range(40)])
+        var[name] = frames.var(axis=0)[flat & (c.render() > 0.97 * c.light)].mean()
+    # the same streams give both the same exposure jitter (2 %), which cancels here
+    i = default.light[flat & (default.render() > 0.97 * default.light)].mean()
+    assert var["paper"] - var["default"] == pytest.approx(0.04 * (g - 1.0) * i, rel=0.2)
+    with pytest.raises(ValueError, match="camera preset 'x'"):
+        Camera(0, preset="x")

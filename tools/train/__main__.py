@@ -71,6 +71,9 @@ def _args(argv):
                        help="force split: contiguous time blocks (default) or the published random "
                             "frame split (make calibration); paper also takes Table II under the "
                             "published notebook's protocol (tools/train/terrain.py)")
+        s.add_argument("--recipe", choices=("default", "paper"), default="default",
+                       help="force training recipe: this project's (default) or the published "
+                            "notebook's (make calibration; tools/train/force.py PAPER_RECIPE)")
         s.add_argument("--terrain-splits", type=int, default=1,
                        help="Table II CV means averaged over this many random 80/20 splits "
                             "(seeds --seed ..); models and test figures from the first")
@@ -165,8 +168,10 @@ def _summary_path(reports_dir):
 def run_train(a):
     from host_emulator.runtime import CostModel
     from tools.train import export, force, pipeline, reports, terrain
+    from tools.train import fit as fit_mod
     from tools.train.metrics import force_errors
     pipeline.SPLIT["method"] = a.split
+    fit_mod.RECIPE["name"] = a.recipe
     if a.terrain_splits < 1:
         raise CliError("--terrain-splits %d: must be 1 or more" % a.terrain_splits)
     pipeline.REFERENCE["on"] = bool(getattr(a, "reference", False))

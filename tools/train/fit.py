@@ -5,6 +5,7 @@ from tools.train.metrics import force_errors, normalised_mae
 from tools.train.split import block_split, paper_split, runs
 
 SPLIT = {"method": "blocks", "blocks": 40, "gap": 5}   # method "paper": the published random split
+RECIPE = {"name": "default"}    # "paper": force.PAPER_RECIPE, the published training (--recipe)
 
 
 def split(n, seed):
@@ -14,13 +15,16 @@ def split(n, seed):
 
 
 def train_force(x, y, parts, config=force.CHOSEN, seed=0, epochs=None, patience=None):
-    """(model, scaler, figures) for one config trained with :data:`force.RECIPE` (``epochs`` /
+    """(model, scaler, figures) for one config trained with the recipe :data:`RECIPE` names
+    (:data:`force.RECIPES`: default or the published one; ``epochs`` /
     ``patience`` override its cap and patience): validation normalised MAE, and errors in N on
     the test set, on each contiguous test block and on every 4th training frame (the gap
     between train and test tells over- from under-fitting)."""
     tr, va, te = parts
     scaler = force.LabelScaler.fit(y[tr])
-    recipe = dict(force.RECIPE)
+    recipe = dict(force.RECIPES[RECIPE["name"]])
+    if "l2" in recipe:
+        config = dict(config, l2=recipe["l2"])
     recipe.update({k: v for k, v in (("epochs", epochs), ("patience", patience)) if v is not None})
     force.seed_everything(seed)
     model, hist = force.train(config, x[tr], scaler.transform(y[tr]), x[va],

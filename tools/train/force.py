@@ -11,6 +11,10 @@ docs/training.md): inputs standardised per pixel on the training frames (:class:
 and the standardisation folded exactly into the first Dense layer afterwards
 (:func:`fold_standardiser`), so the deployed graph still takes ``pixel/255`` and stays RESHAPE +
 FULLY_CONNECTED; L2 1e-3 on the hidden Dense kernels; Adam at lr 3e-3 with batches of 256.
+
+:data:`PAPER_RECIPE` (``--recipe paper``, used by ``make calibration`` only) is the published
+notebook's: ``NeuralNetwork/forceEstimation.ipynb`` cells 5 and 14 of
+ntnu-arl/trace_paw@667beef (docs/calibration.md, "The published recipe").
 """
 import numpy as np
 
@@ -18,6 +22,13 @@ from host_emulator.runtime import CostModel
 
 CHOSEN = {"input": (30, 45), "first": 16, "hidden": (128,), "dropout": 0.0, "l2": 1e-3}
 RECIPE = {"lr": 3e-3, "batch": 256, "epochs": 120, "patience": 12, "standardise": True}
+# The published training (facts of the notebook cited above): inputs pixel/255 (no
+# standardisation), batches of 1,024, Adam from lr 0.01 decayed x0.98 every 25 steps
+# (staircase), up to 1,000 epochs, early stopping on validation loss with patience 200 and
+# min_delta 1e-4, Keras' "L2" regulariser (factor 0.01) on the hidden Dense kernels, MAE loss.
+PAPER_RECIPE = {"lr": 1e-2, "decay": (25, 0.98), "batch": 1024, "epochs": 1000,
+                "patience": 200, "min_delta": 1e-4, "standardise": False, "l2": 1e-2}
+RECIPES = {"default": RECIPE, "paper": PAPER_RECIPE}
 
 # Table I as published (validation MAE on normalised labels, on-board time in us, 1,000 runs).
 PUBLISHED_TABLE_I = [
@@ -233,15 +244,23 @@ class _Recalibrate:
         return Recal()
 
 
-def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=1e-3, patience=15, desc="force"):
+def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=1e-3, patience=15, desc="force",
+        decay=None, min_delta=0.0):
     """Train ``model`` on normalised labels with MAE loss and Adam; returns the Keras history.
+    ``decay`` (steps, rate): the learning rate is multiplied by ``rate`` every ``steps``
+    optimiser steps (staircase exponential decay); ``min_delta``: early stopping's least
+    improvement.
 
     Batch-norm statistics are recalibrated on (up to) 4,096 training samples before every
     validation pass; early stopping on validation MAE restores the best weights (with their
     statistics)."""
     keras = _keras()
+    if decay:
+        lr = keras.optimizers.schedules.ExponentialDecay(lr, decay_steps=decay[0],
+                                                         decay_rate=decay[1], staircase=True)
     model.compile(optimizer=keras.optimizers.Adam(lr), loss="mae", steps_per_execution=32)
-    stop = keras.callbacks.EarlyStopping(patience=patience, restore_best_weights=True)
+    stop = keras.callbacks.EarlyStopping(patience=patience, min_delta=min_delta,
+                                         restore_best_weights=True)
     sample = x[np.linspace(0, len(x) - 1, min(len(x), 4096)).astype(int)]
     return model.fit(x, y, validation_data=(x_val, y_val), epochs=epochs, batch_size=batch,
                      shuffle=True, verbose=0,
@@ -251,12 +270,16 @@ def fit(model, x, y, x_val, y_val, epochs=150, batch=64, lr=1e-3, patience=15, d
 def train(config, x, y, x_val, y_val, recipe=RECIPE, desc="force"):
     """(model, history): the network of ``config`` trained with ``recipe`` on normalised labels;
     with ``recipe["standardise"]`` the returned model has the input standardisation folded in,
-    so it takes the firmware's ``pixel/255`` inputs directly."""
+    so it takes the firmware's ``pixel/255`` inputs directly. A recipe's ``l2`` (the published
+    one's) replaces the config's."""
     std = Standardiser.fit(x) if recipe["standardise"] else None
     prep = std.transform if std else np.asarray
+    if "l2" in recipe:
+        config = dict(config, l2=recipe["l2"])
     model = build(config)
     hist = fit(model, prep(x), y, prep(x_val), y_val, epochs=recipe["epochs"],
-               batch=recipe["batch"], lr=recipe["lr"], patience=recipe["patience"], desc=desc)
+               batch=recipe["batch"], lr=recipe["lr"], patience=recipe["patience"], desc=desc,
+               decay=recipe.get("decay"), min_delta=recipe.get("min_delta", 0.0))
     return (fold_standardiser(model, std) if std else model), hist
 
 

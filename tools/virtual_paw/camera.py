@@ -11,8 +11,12 @@ Image formation, for one unit (:class:`tools.virtual_paw.unit.Unit`):
    steps); the patches are summed with one ``np.bincount``.
 5. Light: two side LEDs with inverse-square falloff and the unit's asymmetry, lens vignetting
    (cos^4) and the sensor's fixed-pattern gain, precomputed; per frame an exposure gain.
-6. Noise: shot + read noise, ``sigma = sqrt(1.0 + 0.04 I)`` DN, drawn from a per-unit pool of
+6. Noise: shot + read noise, ``sigma = sqrt(1.0 + 0.04 G I)`` DN, drawn from a per-unit pool of
    normal deviates at a random offset (one slice per frame, so a frame stays well under 1 ms).
+   ``G`` is the sensor's analog gain relative to unity (fewer electrons per DN at the same
+   mean level, so G times the shot-noise variance): 1 for the default paw; the ``paper``
+   preset (:data:`PRESETS`, ``make calibration``) sets the gain fitted to the paper's force
+   figures (docs/calibration.md).
 7. Quantisation to uint8 with clipping (over-exposure saturates at 255).
 
 Without ``rng`` a frame has no noise and unit exposure: ``render(0, 0, 0)`` is the rest pattern.
@@ -31,6 +35,9 @@ R_MIN, R_STEP = 1.0, 0.125      # dot radius bank (px)
 # the clip ufunc np.clip ends in (host speed: one pass, without np.clip's Python wrappers;
 # np.clip where numpy keeps it elsewhere)
 _clip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", None) or np.clip
+# named camera settings: "default" is the shipped paw's (make data, the walk), "paper" the one
+# calibrated against the published force figures (make calibration, docs/calibration.md)
+PRESETS = {"default": {"noise_gain": 1.0}, "paper": {"noise_gain": 4.0}}
 
 
 class Camera:
@@ -38,9 +45,14 @@ class Camera:
 
     ``matrix`` (2x2) is the linear part of the sole -> image mapping (rotation and scale), so a
     shear direction q in the paw frame appears along ``matrix @ q`` in the image.
+    ``preset`` names the camera settings of :data:`PRESETS` (default: the shipped paw's).
     """
 
-    def __init__(self, unit=0):
+    def __init__(self, unit=0, preset="default"):
+        if preset not in PRESETS:
+            raise ValueError("camera preset %r: not one of %s" % (preset, ", ".join(PRESETS)))
+        self.preset = preset
+        self.noise_gain = PRESETS[preset]["noise_gain"]
         self.unit = unit if isinstance(unit, Unit) else Unit(unit)
         u = self.unit
         rng = np.random.default_rng(u.pattern_seed)
@@ -53,7 +65,7 @@ class Camera:
         self.radius = (u.dot_radius * rng.normal(1.0, 0.05, n)).astype(np.float32)
         self.ink = np.clip(u.ink_contrast * rng.normal(1.0, 0.06, n), 0.2, 0.95).astype(np.float32)
         self.light = self._illumination(rng)
-        self.sigma = np.sqrt(1.0 + 0.04 * self.light).astype(np.float32)
+        self.sigma = np.sqrt(1.0 + 0.04 * self.noise_gain * self.light).astype(np.float32)
         self._noise = rng.standard_normal(NOISE_POOL + HEIGHT * WIDTH, dtype=np.float32)
         k = np.arange(PATCH) - PATCH // 2
         self._kidx = (k[:, None] * (WIDTH + 2 * PAD) + k[None, :])[None]

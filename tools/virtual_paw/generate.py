@@ -23,10 +23,14 @@ REFERENCE_FRAMES = 8            # what the firmware averages at boot (tools/trai
 
 
 def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS, unit=0, seed=0,
-             progress=True, force=False, spread=None, patches=None, patch_octaves=None):
+             progress=True, force=False, spread=None, patches=None, patch_octaves=None,
+             camera=None):
     """Write the dataset to directory ``out``; returns the number of (frames, clips) written.
-    ``out`` must be new or empty; ``force`` replaces a dataset there (``DatasetError`` else)."""
-    camera = Camera(unit)
+    ``out`` must be new or empty; ``force`` replaces a dataset there (``DatasetError`` else).
+    ``camera``: a preset of :data:`tools.virtual_paw.camera.PRESETS` (default: the shipped
+    paw's)."""
+    preset = camera or "default"
+    camera = Camera(unit, preset=preset)
     extra = {"unit_seed": int(unit), "seed": int(seed), "source": "virtual_paw",
              "provenance": {"generator": "tools.virtual_paw",
                             "generator_version": GENERATOR_VERSION,
@@ -38,6 +42,8 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
         extra["provenance"]["patches"] = n_patches
         extra["provenance"]["patch_octaves"] = (microphone.PATCH_OCTAVES if patch_octaves is None
                                                 else float(patch_octaves))
+    if preset != "default":     # (absent for the default camera: its manifest is as before)
+        extra["provenance"]["camera"] = {"preset": preset, "noise_gain": camera.noise_gain}
     t_us, poses = dataset_poses(frames, seed)
     with DatasetWriter(out, extra, force=force) as writer:
         bar = tqdm(total=len(t_us) + clips_per_class * len(TERRAINS), desc="virtual paw dataset",
