@@ -49,6 +49,18 @@ RATE = const(16000)
 REBASE = const(1024)        # blocks between clock rebases: products stay small ints
 
 
+class Samples:
+    """``n`` int16 samples made once for ``AudioRing.window``'s copies across the wrap: the
+    bytes (``raw``, a bytearray the copy writes with one ``memcpy`` a side) and the int16
+    ndarray over them (``samples``, what ``window`` returns). ulab's own slice assignment
+    (``out[:a] = samples[i:]``) would first copy the values into a new array
+    (``ndarray_assign_view``), ~120 instructions and 2 bytes of heap a sample."""
+
+    def __init__(self, n):
+        self.raw = bytearray(2 * n)
+        self.samples = np.frombuffer(self.raw, dtype=np.int16)
+
+
 class _Slicer:
     """``_Slicer()[a:b]`` is the slice object a:b (``slice(a, b)`` cannot be called on
     MicroPython: "can't create 'slice' instances")."""
@@ -135,16 +147,16 @@ class AudioRing:
         return self.samples[i:i + b]
 
     def window(self, start, n, out=None):
-        """``n`` samples from sample ``start``: a view, or a copy into ``out`` across the wrap."""
+        """``n`` samples from sample ``start`` as an int16 ndarray: a view of the ring, or across
+        the wrap a copy into ``out`` (a ``Samples(n)`` the caller made once; one is made here
+        when it is missing or of another size), whose ``samples`` it returns."""
         i = start % self.size
         if i + n <= self.size:
             return self.samples[i:i + n]
-        if out is None or len(out) != n:
-            out = np.zeros(n, dtype=np.int16)
-        a = self.size - i
-        out[:a] = self.samples[i:]
-        out[a:] = self.samples[:n - a]
-        return out
+        if out is None or len(out.raw) != 2 * n:
+            out = Samples(n)
+        self.copy_bytes(start, n, out.raw)
+        return out.samples
 
     def copy_bytes(self, start, n, out):
         """Copy ``n`` samples from sample ``start`` as int16 bytes into bytearray ``out``."""

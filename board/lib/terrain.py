@@ -17,6 +17,7 @@ waits in ``snapshot()``: up to 4.8.x they do not (docs/fidelity.md).
 """
 from ulab import numpy as np
 
+import audio_ring
 import mfcc as mfcc_mod
 
 # kept for the MFCC's transform (two n_fft arrays, 4 kB on 64-bit), given up when the heap has
@@ -36,7 +37,7 @@ class TerrainTask:
         self.mean = np.array(f["standardise"]["mean"])
         self.std = np.array(f["standardise"]["std"])
         self.frames_per_step = frames_per_step
-        self._frame = np.zeros(self.mfcc.n_fft, dtype=np.int16)
+        self._frame = audio_ring.Samples(self.mfcc.n_fft)   # a frame across the ring's wrap
         self._take_spare()
         self.start = -1             # first window sample of the pending impact, -1 if none
         self.onset = 0

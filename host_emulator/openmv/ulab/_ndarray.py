@@ -262,6 +262,18 @@ class ndarray:
         if src.ndim == 0 and (type(idx) is int or type(idx) is tuple):
             dev.charge(dev.cost.item_set_us)
         else:
+            # ndarray_assign_view copies the values, converted to the target's dtype, into a
+            # new array before it writes them (ndarray_copy_view_convert_type, code/ndarray.c
+            # at 57de23c1, 20f7259a and d1614433), into a view of the target made for the
+            # call: both are on the heap until the next collection, so the copy needs a hole
+            # of its size (a MemoryError on the board when none is left)
+            heap = dev.heap
+            view = heap.alloc(HEADER_BYTES, "ndarray view (slice assignment)")
+            try:
+                heap.free(heap.alloc(src.size * a.itemsize + HEADER_BYTES,
+                                     "ndarray (slice assignment: the values' copy)"))
+            finally:
+                heap.free(view)
             charge(dev, src.size, kind="assign")
 
     # printing ----------------------------------------------------------
