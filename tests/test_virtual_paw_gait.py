@@ -135,6 +135,17 @@ def test_dataset_poses_cover_the_published_ranges_in_time_order():
     assert 15 < gaps.sum() < 60                      # contiguous recording segments
 
 
+def test_an_audio_only_dataset_has_clips_and_no_frames(tmp_path):
+    """``dataset --frames 0`` (the terrain half of the calibration alone) stopped in
+    dataset_poses with numpy's "need at least one array to concatenate"."""
+    t, poses = dataset_poses(0)
+    assert t.shape == (0,) and poses.shape == (0, 6)
+    generate(tmp_path / "a", frames=0, clips_per_class=2, unit=2, seed=1, progress=False)
+    from tools import dataset_read
+    ds = dataset_read.load(str(tmp_path / "a"))
+    assert len(ds.clips) == 12 and len(ds) == 0
+
+
 def test_generated_dataset_loads_and_is_reproducible(tmp_path):
     generate(tmp_path / "a", frames=30, clips_per_class=2, unit=2, seed=1, progress=False)
     generate(tmp_path / "b", frames=30, clips_per_class=2, unit=2, seed=1, progress=False)

@@ -174,6 +174,8 @@ def dataset_poses(n, seed=0):
     stance (frames with Fz >= 2 N of a gait, clipped to the published ranges) and rig sweeps
     that cover the ranges broadly; contiguous blocks are therefore meaningful for splits.
     """
+    if n <= 0:                  # an audio-only dataset (dataset --frames 0)
+        return np.zeros(0, dtype=np.int64), np.zeros((0, len(POSE)))
     rng = np.random.default_rng([0xDA7A, int(seed)])
     t_parts, p_parts, t0, done, k = [], [], 0.0, 0, 0
     while done < n:
