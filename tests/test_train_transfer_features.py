@@ -190,3 +190,14 @@ def test_finetune_table_has_a_row_per_unit_and_count():
     assert len(lines) == 5 and lines[0].startswith("| input | seed | own | unit | frames")
     assert lines[2] == "| lk60 | 1 | 8.00 | 20 | 100 | 12.0 (x1.50) | 11.0 (x1.38) | 9.0 (x1.12) |"
     assert lines[4].startswith("| lk60 | 1 | 8.00 | 21 | 400 |")
+
+
+def test_a_small_budget_can_be_spread_over_a_whole_trajectory():
+    d = {"y": np.arange(2400 * 3).reshape(2400, 3), "lk60": np.arange(2400)[:, None] * 1.0}
+    got = transfer_features.thin(d, 400, 2400)
+    assert got["y"].shape == (400, 3) and np.array_equal(got["lk60"][:, 0], np.arange(0, 2400, 6))
+    assert np.array_equal(got["y"][1], d["y"][6])
+    with pytest.raises(ValueError, match="do not divide"):
+        transfer_features.thin(d, 700, 2400)
+    with pytest.raises(SystemExit):
+        transfer_features.main(["--frames", "800", "--trajectory-frames", "2000"])

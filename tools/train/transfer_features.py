@@ -149,6 +149,15 @@ def unit_inputs(unit, frames, seed, inputs, loaded_ref=0.0):
     return have
 
 
+def thin(d, frames, trajectory):
+    """Every ``trajectory // frames``-th frame of one unit's cached per-frame arrays ``d``: a
+    small per-unit budget that keeps its whole trajectory's loads, not its first segment's."""
+    if trajectory % frames:
+        raise ValueError("transfer_features: %d frames do not divide a trajectory of %d"
+                         % (frames, trajectory))
+    return {k: v[::trajectory // frames][:frames] for k, v in d.items()}
+
+
 def make_regressor(name, x, y, x_val, y_val, seed=0):
     """Fitted predictor ``f(x) -> (N, 3)``: standardised inputs and targets; ridge picks its
     alpha on the validation blocks, the MLP (64-64, ReLU, Adam) stops early on them."""
@@ -277,10 +286,12 @@ def parse_units(text):
 
 
 def run(units, frames, eval_units, eval_frames, inputs, regressors, loaded_refs=(), seed=0,
-        finetune=(), recipes=(), eval_seed=0):
+        finetune=(), recipes=(), eval_seed=0, trajectory=None):
     """The experiment; returns a list of result rows (dicts); with ``finetune`` (frame counts)
-    each MLP row gets ``finetune``: [unit, N, {zero, gain, recipe: MAE}] (transfer_finetune)."""
-    train = [unit_inputs(u, frames, u, inputs) for u in units]
+    each MLP row gets ``finetune``: [unit, N, {zero, gain, recipe: MAE}] (transfer_finetune);
+    with ``trajectory``, each training unit's frames are thinned from that many (:func:`thin`)."""
+    train = [thin(unit_inputs(u, trajectory, u, inputs), frames, trajectory) if trajectory
+             else unit_inputs(u, frames, u, inputs) for u in units]
     evals = {u: unit_inputs(u, eval_frames, u + eval_seed, inputs) for u in eval_units}
     loaded = {(u, r): unit_inputs(u, eval_frames, u, inputs, loaded_ref=r)
               for u in eval_units for r in loaded_refs}
@@ -348,6 +359,9 @@ def main(argv=None):
     p.add_argument("--units", default="0-15", help="training units, e.g. 0-15 or 0,1,2")
     p.add_argument("--frames", type=int, default=600, help="frames per training unit")
     p.add_argument("--eval-units", default="20,21", help="units the training never sees")
+    p.add_argument("--trajectory-frames", type=int, default=0, help="render each training "
+                   "unit's trajectory of this many frames and keep --frames of them evenly "
+                   "(a multiple of --frames; 0: the first --frames)")
     p.add_argument("--eval-frames", type=int, default=2000)
     p.add_argument("--eval-seed-offset", type=int, default=0, help="render evaluation unit U "
                    "with seed U + this: a fresh trajectory, so a training unit can be one")
@@ -391,6 +405,9 @@ def main(argv=None):
             p.error("--regressors: unknown regressor %r (known: %s)" % (s, ", ".join(REGRESSORS)))
     if a.frames < 200 or a.eval_frames < CALIB + GAP + 100:
         p.error("--frames must be >= 200 and --eval-frames >= %d" % (CALIB + GAP + 100))
+    if a.trajectory_frames and (a.trajectory_frames < a.frames or a.trajectory_frames % a.frames):
+        p.error("--trajectory-frames must be a multiple of --frames (got %d and %d)"
+                % (a.trajectory_frames, a.frames))
     units, eval_units = parse_units(a.units), parse_units(a.eval_units)
     if set(units) & set(eval_units) and not a.eval_seed_offset:
         p.error("--eval-units must not overlap --units (unless --eval-seed-offset)")
@@ -408,7 +425,7 @@ def main(argv=None):
         p.error("--recipes: subset of %s; --finetune: 10 <= N <= --eval-frames - 120"
                 % ",".join(transfer_finetune.RECIPES))
     rows = run(units, a.frames, eval_units, a.eval_frames, inputs, regressors, loaded, a.seed,
-               finetune, recipes, a.eval_seed_offset)
+               finetune, recipes, a.eval_seed_offset, a.trajectory_frames or None)
     print("training units %s, %d frames each; evaluation units %s, %d frames; MAE of the force "
           "magnitude in N (ratio to own)" % (a.units, a.frames, a.eval_units, a.eval_frames))
     print(table(rows, eval_units))
