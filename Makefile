@@ -67,7 +67,8 @@ grid: $(TVENV)/.installed
 # issue 14: the virtual paw against the paper (published protocol: random frame split, Table II
 # as the published notebook takes it over 5 random splits; the calibrated acoustics, CALAUDIO,
 # docs/calibration.md), table in reports/calibration.md; the training run itself goes to
-# build/calibration (shipped models untouched). A dataset made with other acoustics is replaced.
+# build/calibration (shipped models untouched). A dataset made with other acoustics or another
+# camera is replaced.
 .PHONY: calibration calibration-table calibrate-paw calibration-terrain
 CALIB     := build/calibration
 PAW       ?=
@@ -75,11 +76,16 @@ FRAMES    ?= 400
 CALDATA   ?= data/virtual-calibrated
 CALAUDIO  := --spread 0.8 --patches 3 --patch-octaves 0.5
 CALSPLITS := --terrain-splits 5
+# the force half: the sensor gain fitted to the paper's force figures, and the published
+# notebook's training recipe (Table I's other structures capped at 300 of its 1,000 epochs)
+CALCAMERA := --camera paper
+CALRECIPE := --recipe paper --table1-epochs 300
 calibration: $(TVENV)/.installed
 	test -d $(CALDATA) && grep -q '"patch_octaves": 0.5,' $(CALDATA)/manifest.json \
-		|| $(VPY) -m tools.virtual_paw dataset --out $(CALDATA) $(CALAUDIO) --force
-	$(TPY) -m tools.train all --data $(CALDATA) --split paper --other-unit-frames 0 --no-int8 \
-		--table1-epochs 60 $(CALSPLITS) --models $(CALIB)/models --reports $(CALIB)/reports
+		&& grep -q '"preset": "paper"' $(CALDATA)/manifest.json \
+		|| $(VPY) -m tools.virtual_paw dataset --out $(CALDATA) $(CALAUDIO) $(CALCAMERA) --force
+	$(TPY) -m tools.train all --data $(CALDATA) --split paper $(CALRECIPE) --other-unit-frames 0 \
+		--no-int8 $(CALSPLITS) --models $(CALIB)/models --reports $(CALIB)/reports
 	$(MAKE) calibration-table
 
 # the Table II half alone (a few minutes): the same clips (their random streams are the clips'

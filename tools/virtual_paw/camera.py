@@ -37,7 +37,7 @@ R_MIN, R_STEP = 1.0, 0.125      # dot radius bank (px)
 _clip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", None) or np.clip
 # named camera settings: "default" is the shipped paw's (make data, the walk), "paper" the one
 # calibrated against the published force figures (make calibration, docs/calibration.md)
-PRESETS = {"default": {"noise_gain": 1.0}, "paper": {"noise_gain": 4.0}}
+PRESETS = {"default": {"noise_gain": 1.0}, "paper": {"noise_gain": 3.0}}
 
 
 class Camera:
