@@ -84,7 +84,7 @@ def test_paper_protocol_cv_on_the_held_out_part_for_the_seven():
 
 def test_full_scale_moves_c0_only_by_the_int16_reference():
     from tools import features
-    assert terrain.MFCC_N_MELS == features._board("mfcc").DEFAULTS["n_mels"]
+    assert len(terrain.full_scale_shift()) == features.mfcc_parameters()["n_mfcc"]
     x = np.zeros((1, 13))
     d = x - terrain.full_scale(x)
     assert d[0, 0] == pytest.approx(np.sqrt(20) * 20 * np.log10(32768))

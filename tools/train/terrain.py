@@ -18,6 +18,7 @@ cross-validated on the 80 %.
 Size as deployed: ``pickle`` bytes of the fitted scikit-learn pipeline (scaler included) for the
 eight classical methods, ``.tflite`` bytes (float32) for the network.
 """
+import functools
 import pickle
 import time
 
@@ -175,16 +176,22 @@ def methods(seed=0, full=False):
     }
 
 
-MFCC_N_MELS = 20                # board/lib/mfcc.py DEFAULTS["n_mels"]
-# dB re one LSB of int16 (the firmware) -> dB re full scale (librosa's float audio, as
-# published): every mel band's log power drops by 20 log10(32768); the orthonormal DCT puts all
-# of it into c0 (sqrt(n_mels) times), none into the other coefficients
-FULL_SCALE_SHIFT = tuple([float(np.sqrt(MFCC_N_MELS) * 20.0 * np.log10(32768.0))] + [0.0] * 12)
+@functools.lru_cache(maxsize=1)
+def full_scale_shift():
+    """What :func:`full_scale` subtracts, one value per MFCC. dB re one LSB of int16 (the
+    firmware) -> dB re full scale (librosa's float audio, as published): every mel band's log
+    power drops by 20 log10(32768); the orthonormal DCT puts all of it into c0 (sqrt(n_mels)
+    times), none into the other coefficients. ``n_mels`` and ``n_mfcc`` are the firmware's
+    (``tools.features.mfcc_parameters``)."""
+    from tools import features
+    p = features.mfcc_parameters()
+    return tuple([float(np.sqrt(p["n_mels"]) * 20.0 * np.log10(32768.0))]
+                 + [0.0] * (p["n_mfcc"] - 1))
 
 
 def full_scale(x):
     """Firmware MFCCs (N, 13) in the published notebook's units (dB re full scale)."""
-    return np.asarray(x, dtype=np.float64) - np.asarray(FULL_SCALE_SHIFT)
+    return np.asarray(x, dtype=np.float64) - np.asarray(full_scale_shift())
 
 
 def _fs(clf):
@@ -219,7 +226,7 @@ def paper_methods(seed=0):
         "QDA": (_fs(PublishedQDA()), {}),
         "Template matching": (_fs(NearestCentroid()), {}),
         NETWORK: (TerrainNet(hidden=8, lr=1e-2, decay=(25, 0.98), epochs=50, batch=32, seed=seed,
-                             batchnorm=False, scale=False, shift=FULL_SCALE_SHIFT), {}),
+                             batchnorm=False, scale=False, shift=full_scale_shift()), {}),
     }
 
 
