@@ -307,7 +307,9 @@ def test_every_run_time_call_of_the_firmware_is_measured_at_its_shape(profile):
     sample) and the detector's dot, max and min over fewer than 16 chunks."""
     from tools.armsim import firmware_calls
     rows = firmware_calls.coverage(profile)
-    assert len(rows) > 40, rows      # the walk and the window ran
+    files = {site.split(":")[0] for site, *_ in rows}
+    # the walk reached an impact's terrain step and the detector, the window its MFCC
+    assert {"terrain.py", "detector.py", "mfcc.py"} <= files, files
     missing = ["%s (%s, %d units, in %s) has no instrument case: add one to "
                "tools/armsim/cases.FW_CASES and measure it (python -m tools.armsim.add_kinds "
                "--cases firmware)" % (site, kind, units, function)
