@@ -459,11 +459,24 @@ def test_serve_publishes_force_on_a_foxglove_websocket(tmp_path):
         force = channels["/paw/force"]
         assert force["schemaName"] == "geometry_msgs/msg/WrenchStamped"
         assert force["encoding"] == "json"
+        # The SDK can advertise a channel before it takes subscriptions to it: it then logs
+        # "attempted to subscribe to unknown channel" and drops the request (seen once in CI
+        # when the client subscribed at once). A client that hears nothing for 5 s while the
+        # paw streams at 43 Hz subscribes again, as a viewer's user would.
+        subscribed = [7]
         _ws_send_text(sock, json.dumps({"op": "subscribe",
                                         "subscriptions": [{"id": 7, "channelId": force["id"]}]}))
+        sock.settimeout(5)
         received = []
         while len(received) < 20:
-            op, data = _ws_recv(sock)
+            try:
+                op, data = _ws_recv(sock)
+            except TimeoutError:
+                assert not received and len(subscribed) < 12, (subscribed, len(received))
+                subscribed.append(subscribed[-1] + 1)
+                _ws_send_text(sock, json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": subscribed[-1], "channelId": force["id"]}]}))
+                continue
             if op == 2 and data[0] == 1:
                 sub_id, _ = struct.unpack_from("<IQ", data, 1)
                 received.append((sub_id, json.loads(data[13:])))
@@ -475,7 +488,7 @@ def test_serve_publishes_force_on_a_foxglove_websocket(tmp_path):
         device.thread.join(2)
     assert not server.is_alive()
     for sub_id, body in received:
-        assert sub_id == 7 and body["wrench"]["force"]["z"] == 1.0
+        assert sub_id in subscribed and body["wrench"]["force"]["z"] == 1.0
         assert body["header"]["frame_id"] == "paw" and body["wrench"]["torque"]["x"] == 0.0
     assert result["n"] > 20
 
