@@ -302,7 +302,7 @@ def test_every_run_time_call_of_the_firmware_is_measured_at_its_shape(profile):
     such cases: a call at a shape nobody measured is charged by a kind's two parameters,
     which miss small and strided calls (log10 over a (20, 2) view: 18.9 us of the table
     against 6.2 k instructions plus its allocation on the instrument). Before the cases of
-    17 December, 22 of the calls of 4.4's walk and window had none (25 on 4.6 / 5.0): nine
+    17 December, 22 of the calls of 4.4's walk and window had none (by site and units): nine
     mel-dot sizes (ten of the thirteen blocks), five of the ring's wrap copies (whose kind then
     charged 17 % under the instrument at one sample) and the detector's dot and max / min over
     fewer than 16 chunks (on 4.6 / 5.0 also the ml backend's flatten and array)."""
