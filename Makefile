@@ -65,7 +65,7 @@ grid: $(TVENV)/.installed
 	$(TPY) -m tools.train grid --data $(DATA) --generate --reports reports
 
 # issue 14: the virtual paw against the paper (published protocol: random frame split, Table II
-# as the published notebook takes it over 5 random splits; the calibrated acoustics, CALAUDIO,
+# as the published notebook takes it over 5 random splits; the calibrated acoustics, CALAUDIO:
 # docs/calibration.md), table in reports/calibration.md; the training run itself goes to
 # build/calibration (shipped models untouched). A dataset made with other acoustics or another
 # camera is replaced.
@@ -74,14 +74,15 @@ CALIB     := build/calibration
 PAW       ?=
 FRAMES    ?= 400
 CALDATA   ?= data/virtual-calibrated
-CALAUDIO  := --spread 0.8 --patches 3 --patch-octaves 0.5
+# the acoustics of tools/virtual_paw/microphone.py CALIBRATED (spread, recording patches)
+CALAUDIO  := --acoustics paper
 CALSPLITS := --terrain-splits 5
 # the force half: the sensor gain fitted to the paper's force figures, and the published
 # notebook's training recipe (Table I's other structures capped at 300 of its 1,000 epochs)
 CALCAMERA := --camera paper
 CALRECIPE := --recipe paper --table1-epochs 300
 calibration: $(TVENV)/.installed
-	test -d $(CALDATA) && grep -q '"patch_octaves": 0.5,' $(CALDATA)/manifest.json \
+	test -d $(CALDATA) && grep -q '"acoustics": "paper"' $(CALDATA)/manifest.json \
 		&& grep -q '"preset": "paper"' $(CALDATA)/manifest.json \
 		|| $(VPY) -m tools.virtual_paw dataset --out $(CALDATA) $(CALAUDIO) $(CALCAMERA) --force
 	$(TPY) -m tools.train all --data $(CALDATA) --split paper $(CALRECIPE) --other-unit-frames 0 \
@@ -92,8 +93,10 @@ calibration: $(TVENV)/.installed
 # own, docs/calibration.md) with 200 frames; metrics in build/calibration-terrain/reports
 calibration-terrain: $(TVENV)/.installed
 	mkdir -p build/calibration-terrain
-	test -d build/calibration-terrain/data || $(VPY) -m tools.virtual_paw dataset \
-		--out build/calibration-terrain/data --frames 200 $(CALAUDIO)
+	test -d build/calibration-terrain/data \
+		&& grep -q '"acoustics": "paper"' build/calibration-terrain/data/manifest.json \
+		|| $(VPY) -m tools.virtual_paw dataset --out build/calibration-terrain/data --frames 200 \
+		$(CALAUDIO) --force
 	$(TPY) -m tools.train terrain --data build/calibration-terrain/data --split paper \
 		$(CALSPLITS) --models build/calibration-terrain/models \
 		--reports build/calibration-terrain/reports

@@ -146,6 +146,25 @@ def test_an_audio_only_dataset_has_clips_and_no_frames(tmp_path):
     assert len(ds.clips) == 12 and len(ds) == 0
 
 
+def test_the_paper_acoustics_preset_is_microphone_calibrated(tmp_path):
+    """``dataset --acoustics paper`` (make calibration's CALAUDIO) makes the clips of
+    microphone.CALIBRATED's spread and patches, the values the calibration's tests use, and
+    says so in the manifest (which make calibration checks before reusing a dataset)."""
+    from tools.virtual_paw import microphone
+    spread, patches, octaves = microphone.CALIBRATED
+    generate(tmp_path / "a", frames=0, clips_per_class=1, seed=1, progress=False,
+             acoustics="paper")
+    generate(tmp_path / "b", frames=0, clips_per_class=1, seed=1, progress=False,
+             spread=spread, patches=patches, patch_octaves=octaves)
+    a, b = (sorted((tmp_path / d / "clips").iterdir()) for d in ("a", "b"))
+    assert [p.name for p in a] == [p.name for p in b] and len(a) == 6
+    assert all(x.read_bytes() == y.read_bytes() for x, y in zip(a, b))
+    assert '"acoustics": "paper"' in (tmp_path / "a" / "manifest.json").read_text()
+    with pytest.raises(ValueError, match="sets spread"):
+        generate(tmp_path / "c", frames=0, clips_per_class=1, progress=False,
+                 acoustics="paper", spread=1.0)
+
+
 def test_generated_dataset_loads_and_is_reproducible(tmp_path):
     generate(tmp_path / "a", frames=30, clips_per_class=2, unit=2, seed=1, progress=False)
     generate(tmp_path / "b", frames=30, clips_per_class=2, unit=2, seed=1, progress=False)

@@ -22,6 +22,10 @@ def main(argv=None):
                         "docs/calibration.md)")
     d.add_argument("--patch-octaves", type=float, default=None,
                    help="s.d. of the patches' spectral centres in octaves (default 0)")
+    d.add_argument("--acoustics", choices=("default", "paper"), default=None,
+                   help="acoustic preset (paper: microphone.CALIBRATED, the spread and recording "
+                        "patches fitted to the paper's Table II; not with --spread / --patches / "
+                        "--patch-octaves; docs/calibration.md)")
     d.add_argument("--camera", choices=("default", "paper"), default=None,
                    help="camera preset (default: the shipped paw's; paper: the sensor gain "
                         "calibrated against the paper's force figures, docs/calibration.md)")
@@ -45,9 +49,13 @@ def main(argv=None):
                 ap.error("--patches must be in 1..47")
             if args.patch_octaves is not None and not 0.0 <= args.patch_octaves <= 2.0:
                 ap.error("--patch-octaves must be in 0..2")
+            if args.acoustics == "paper" and (args.spread, args.patches,
+                                              args.patch_octaves) != (None, None, None):
+                ap.error("--acoustics paper sets --spread, --patches and --patch-octaves itself")
             n, m = generate(args.out, args.frames, args.clips_per_class, args.unit, args.seed,
                             force=args.force, spread=args.spread, patches=args.patches,
-                            patch_octaves=args.patch_octaves, camera=args.camera)
+                            patch_octaves=args.patch_octaves, camera=args.camera,
+                            acoustics=args.acoustics)
             print("wrote %d frames and %d clips to %s" % (n, m, args.out))
         else:
             from tools.virtual_paw.preview import preview

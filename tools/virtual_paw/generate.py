@@ -24,11 +24,19 @@ REFERENCE_FRAMES = 8            # what the firmware averages at boot (tools/trai
 
 def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS, unit=0, seed=0,
              progress=True, force=False, spread=None, patches=None, patch_octaves=None,
-             camera=None):
+             camera=None, acoustics=None):
     """Write the dataset to directory ``out``; returns the number of (frames, clips) written.
     ``out`` must be new or empty; ``force`` replaces a dataset there (``DatasetError`` else).
     ``camera``: a preset of :data:`tools.virtual_paw.camera.PRESETS` (default: the shipped
-    paw's)."""
+    paw's). ``acoustics``: "paper" takes ``spread``, ``patches`` and ``patch_octaves`` from
+    :data:`tools.virtual_paw.microphone.CALIBRATED` (those three must then be None); None or
+    "default" the module's defaults."""
+    if acoustics not in (None, "default", "paper"):
+        raise ValueError("acoustics preset %r: not one of default, paper" % (acoustics,))
+    if acoustics == "paper":
+        if (spread, patches, patch_octaves) != (None, None, None):
+            raise ValueError("acoustics 'paper' sets spread, patches and patch octaves itself")
+        spread, patches, patch_octaves = microphone.CALIBRATED
     preset = camera or "default"
     camera = Camera(unit, preset=preset)
     extra = {"unit_seed": int(unit), "seed": int(seed), "source": "virtual_paw",
@@ -42,6 +50,8 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
         extra["provenance"]["patches"] = n_patches
         extra["provenance"]["patch_octaves"] = (microphone.PATCH_OCTAVES if patch_octaves is None
                                                 else float(patch_octaves))
+    if acoustics == "paper":    # (absent otherwise: the default dataset's manifest is as before)
+        extra["provenance"]["acoustics"] = "paper"
     if preset != "default":     # (absent for the default camera: its manifest is as before)
         extra["provenance"]["camera"] = {"preset": preset, "noise_gain": camera.noise_gain}
     t_us, poses = dataset_poses(frames, seed)
