@@ -236,7 +236,8 @@ FW_CASES = [
     for r, w in ((2, 14), (2, 18), (2, 22), (2, 29), (1, 29), (1, 33), (1, 36), (1, 41),
                  (1, 47), (1, 53))
 ] + [   # sizes that depend on the data: the smallest and largest the firmware can make
-    # the audio ring's copy across its wrap (audio_ring.window: 1..999 samples either side)
+    # the audio ring's copy across its wrap as it was made until b8cbf5f (ulab slice assignment,
+    # 1..999 samples either side; now by bytes): kept as the assign kind's smallest and largest
     ("fw_assign_i16_wrap_1", 16, _RING, "o[:1] = s[999:]"),
     ("fw_assign_i16_wrap_999", 16, _RING, "o[1:] = s[:999]"),
     # the detector's chunks past the refractory time (detector._scan: 1..16 of 16)

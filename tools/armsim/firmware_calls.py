@@ -89,11 +89,11 @@ def window(profile, costs):
 # are on no deadline path, so their shapes need no instrument row of their own.
 BOOT_FUNCTIONS = frozenset(("<module>", "__init__", "mel_blocks", "_band", "hann",
                             "dct_matrix"))
-# Calls whose units the data decide, not the code (the audio ring's copy across its wrap,
-# 1..999 samples a side; the detector's chunks past the refractory time, 1..16): covered by
-# measured cases of the kind at or below and at or above the call's units.
-DATA_SIZED = frozenset((("audio_ring.py", "window"), ("detector.py", "_scan"),
-                        ("detector.py", "_quiet")))
+# Calls whose units the data decide, not the code (the detector's chunks past the refractory
+# time, 1..16): covered by measured cases of the kind at or below and at or above the call's
+# units. (The audio ring's copy across its wrap was one, 1..999 samples a side, until it went
+# by bytes.)
+DATA_SIZED = frozenset((("detector.py", "_scan"), ("detector.py", "_quiet")))
 
 
 def measured_shapes(profile):

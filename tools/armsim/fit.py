@@ -86,7 +86,7 @@ KINDS = {
              ("fw_flatten_1x3", 3), ("fw_flatten_1x6", 6), ("fw_array_nd_13", 13)],
     "assign": [("ulab_assign_f_32", 32), ("ulab_assign_f_512", 512),
                ("ulab_assign_i16_512", 512), ("ulab_assign_u8_to_float_1350", 1350),
-               # the audio ring's copy across its wrap, int16 views, 1 and 999 samples
+               # int16 views, 1 and 999 samples (the audio ring's wrap copy until b8cbf5f)
                ("fw_assign_i16_wrap_1", 1), ("fw_assign_i16_wrap_999", 999)],
     "from_list": [("ulab_list_to_ndarray_13", 13), ("ulab_list_to_ndarray_100", 100),
                   ("ulab_list_to_ndarray_512", 512), ("ulab_list_to_ndarray_2570", 2570),
