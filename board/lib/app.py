@@ -162,6 +162,7 @@ class App:
         st = self.status = status.Status(link, faults, self.tasks, cam, mic, sched,
                                          cfg["status_ms"] * 1000, cause)
         st.hashes, st.labels = hashes, labels
+        st.force = self.force           # REQ_TARE and the status's reference state
         sched.collect()                 # start-up garbage (JSON, compile) before the loop
         mic.start()
         if collecting:
@@ -237,3 +238,5 @@ class App:
             self.status.send(ticks_us())
         elif req == protocol.REQ_AUDIO_CLIP:
             self.mode.clip(ticks_us())
+        elif req == protocol.REQ_TARE:  # the force model retakes its reference (status.tare)
+            self.status.tare(ticks_us())

@@ -2,6 +2,7 @@
 
     est = ForceEstimator(contract, model)
     fx, fy, fz = est.estimate(sensor.snapshot())
+    est.tare()                  # REQ_TARE: a model with input.reference retakes it
 
 ``prepare(img, contract)`` is the one resize: the firmware uses it and the training pipeline
 runs it on the host through ``host_emulator.boardlib``, so training inputs equal deployed
@@ -63,6 +64,20 @@ class ForceEstimator:
         if spec is not None:
             import reference    # only for such a model: no heap for it otherwise
             self.reference = reference.Reference(spec, self.width, self.height)
+
+    def tare(self):
+        """Take the reference again over the next frames (the robot asks in swing, the paw
+        unloaded); False, and nothing changes, for a model without a reference."""
+        if self.reference is None:
+            return False
+        self.reference.restart()
+        return True
+
+    def reference_ready(self):
+        """None for a model without a reference, else whether the current one is complete."""
+        if self.reference is None:
+            return None
+        return self.reference.ready()
 
     def estimate(self, img):
         """[fx, fy, fz] in N: ``self.out``, the same list every call (no allocation per

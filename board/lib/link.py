@@ -109,14 +109,21 @@ class Link:
         self._send(protocol.TERRAIN, t_us, o - _H, b, self._small_mv, 0)
 
     def status(self, t_us, **fields):
+        """The status; ``reference`` (a ``protocol.REF_*``, None: left out) and ``tares`` are
+        the reference fields after the fault text (docs/protocol.md)."""
         fields.setdefault("link_dropped", self.dropped)
         text = fields.pop("fault_text", "")
+        ref = fields.pop("reference", None)
+        tares = fields.pop("tares", 0)
         values = [fields.pop(name, 0) for name in protocol.STATUS_FIELDS]
         if fields:
             raise TypeError("status() got unknown fields: %s" % ", ".join(fields))
         b = self._small
         struct.pack_into(protocol.STATUS_FMT, b, _H, *values)
         o = self._put_str(_H + protocol.STATUS_SIZE, text, protocol.FAULT_TEXT_MAX)
+        if ref is not None:
+            struct.pack_into(protocol.STATUS_REF_FMT, b, o, ref, tares & 0xFFFF)
+            o += protocol.STATUS_REF_SIZE
         self._send(protocol.STATUS, t_us, o - _H, b, self._small_mv, 0)
 
     def hello(self, t_us, fw_version, profile, model_hashes, labels=protocol.TERRAIN_LABELS,

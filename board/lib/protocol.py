@@ -52,6 +52,7 @@ REQUEST = const(0x10)
 REQ_HELLO = const(1)
 REQ_STATUS = const(2)
 REQ_AUDIO_CLIP = const(4)
+REQ_TARE = const(5)     # retake the force model's unloaded reference (the foot in the air)
 REQUEST_FMT = "<B"
 
 # FORCE: force in N in the paw frame.
@@ -70,6 +71,13 @@ STATUS_SIZE = const(40)
 STATUS_FIELDS = ("fps", "frames", "frames_dropped", "audio_blocks", "audio_dropped", "impacts",
                  "heap_free", "loop_errors", "faults", "link_dropped")
 FAULT_TEXT_MAX = const(60)
+# then, from the first REQ_TARE on (a host that sends one reads them; older hosts never see
+# them): the force reference's state (REF_*) u8 and the tares taken since boot u16
+STATUS_REF_FMT = "<BH"
+STATUS_REF_SIZE = const(3)
+REF_NONE = const(0)         # no reference: a model without input.reference, or none loaded
+REF_TAKING = const(1)       # its frames being taken (at boot or after a tare)
+REF_READY = const(2)
 
 # HELLO: str8 fw_version, str8 profile, u8 n labels + n str8, u8 n models + n (str8 name,
 # u8 hash length + raw hash bytes), then optionally str8 reset cause (firmware 1.1.0+).

@@ -27,6 +27,7 @@ allocated per frame and the result is exact integer arithmetic on every release.
 The training pipeline computes the same function on the host (``tools/train/reference.py``).
 """
 import image
+from ulab import numpy as np
 
 MAX_FRAMES = 64         # sums of up to 64 frames of 0..255 fit the 16-bit sums
 
@@ -39,14 +40,27 @@ class Reference:
         self.offset = spec["offset"]
         self.width = width
         self.height = height
-        n = width * height
         self.lo = image.Image(width, height, image.GRAYSCALE)
         self.hi = image.Image(width, height, image.GRAYSCALE)
-        self._sum = bytearray(2 * n)    # 16-bit sums, little-endian; freed once complete
+        # ulab views of their pixels, made once (headers only: the images own the memory)
+        self._lo = np.frombuffer(self.lo.bytearray(), dtype=np.uint8)
+        self._hi = np.frombuffer(self.hi.bytearray(), dtype=np.uint8)
+        self._sum = None        # 16-bit sums while a reference is being taken, else None
         self.taken = 0
+        self.restart()
 
     def ready(self):
         return self.taken >= self.frames
+
+    def restart(self):
+        """The next ``frames`` frames become the reference (a tare, the foot in the air); while
+        they are taken each one is used against the mean so far, as at boot. The old reference
+        stays in use until the first of them arrives."""
+        if self._sum is None:
+            self._sum = np.zeros(self.width * self.height, dtype=np.uint16)
+        else:
+            self._sum[:] = 0    # a tare while one is being taken: start again
+        self.taken = 0
 
     def apply(self, img):
         """Turn ``img`` (grayscale, ``width`` x ``height``) into its difference from the
@@ -58,29 +72,22 @@ class Reference:
         return img
 
     def _take(self, img):
-        """Add one frame to the reference and rebuild ``lo`` / ``hi`` from the mean so far."""
+        """Add one frame to the reference and rebuild ``lo`` / ``hi`` from the mean so far, in
+        whole-array operations (the per-pixel Python loop took 11.2 ms of a 23 ms frame)."""
         if img.width() != self.width or img.height() != self.height:
             raise ValueError("reference: frame %dx%d, wanted %dx%d"
                              % (img.width(), img.height(), self.width, self.height))
-        px = img.bytearray()
-        lo = self.lo.bytearray()
-        hi = self.hi.bytearray()
         s = self._sum
+        s += np.frombuffer(img.bytearray(), dtype=np.uint8)    # in place, uint16
         self.taken += 1
         k = self.taken
-        half = k // 2
-        off = self.offset
-        for i in range(self.width * self.height):
-            j = i + i
-            v = s[j] + (s[j + 1] << 8) + px[i]
-            s[j] = v & 255
-            s[j + 1] = v >> 8
-            r = (v + half) // k
-            if r > off:
-                lo[i] = r - off
-                hi[i] = 0
-            else:
-                lo[i] = 0
-                hi[i] = off - r
+        # the mean: C round() of the float32 s / k (ndarray_copy_view_convert_type), which is
+        # (s + k // 2) // k exactly: a tie is q + 1/2, exact in float32; any other quotient is
+        # 1/128 or more from one, far beyond float32's error at 255
+        self._lo[:] = s / k
+        self._hi[:] = self.offset
+        self.hi.sub(self.lo)            # hi = max(offset - mean, 0), saturating
+        self.lo.add(self.hi)            # lo = max(mean, offset) (at most 255)
+        self._lo -= self.offset         # lo = max(mean - offset, 0), in place, uint8
         if k >= self.frames:
             self._sum = None

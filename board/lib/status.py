@@ -4,6 +4,7 @@
     st = Status(link, faults, tasks, camera, mic, idle, 1000000, cause)
     st.hello()                          # at boot and on REQ_HELLO
     st.send(time.ticks_us())            # when st.t is st.period behind, and on REQ_STATUS
+    st.tare(time.ticks_us())            # REQ_TARE: st.force retakes its reference; a status
 
 A failing status is replaced by one with the counters and faults alone, a failing hello by
 one without labels and models. Each status ends a period of the loop's task guards
@@ -12,6 +13,11 @@ collects the heap itself when no idle slot came for two periods. After a watchdo
 the WATCHDOG fault (set by ``restarted`` at start-up) stays for ``WATCHDOG_HELD`` periods.
 ``start_watchdog`` comes first at start-up: one that hangs (a model, the camera) resets the
 board too.
+
+The reference fields (the force reference's state, the tares taken) follow the fault text from
+the first REQ_TARE on: a host that sends one reads them, and older hosts, which never do, get
+the status they know (docs/protocol.md). A tare when the force model has no reference (or none
+is loaded) changes nothing; the status it is answered with says ``none`` and the same count.
 """
 import time
 
@@ -73,6 +79,9 @@ class Status:
         self.cause = cause
         self._frames = 0                # camera.frames at the last status
         self._held = WATCHDOG_HELD if cause == "watchdog" else 0   # WATCHDOG fault periods
+        self.force = None               # the force estimator (tare, reference_ready) or None
+        self.tares = 0                  # tares taken since boot (REQ_TARE with a reference)
+        self.tared = False              # a REQ_TARE came: the status has the reference fields
 
     def hello(self):
         """The hello; whatever fails, a hello without labels and models still goes out."""
@@ -87,6 +96,16 @@ class Status:
                 link.hello(time.ticks_us(), FW_VERSION, "", {}, (), self.cause)
             except Exception as e:
                 self.tasks.fail(T_HELLO, e)
+
+    def tare(self, now):
+        """REQ_TARE: the force estimator retakes its reference over the next frames (one with a
+        reference; otherwise nothing changes); the status goes out at once, and every status
+        from now on carries the reference fields."""
+        self.tared = True
+        force = self.force
+        if force is not None and force.tare():
+            self.tares += 1
+        self.send(now)
 
     def send(self, now, boot=False):
         """The status, or one with the counters and faults alone if that fails."""
@@ -124,8 +143,14 @@ class Status:
             faults.set(F.HEAP, "heap: %d B free" % heap)
         else:
             faults.clear(F.HEAP)
+        ref = None                      # no reference fields for a host that never tared
+        if self.tared:
+            ready = None if self.force is None else self.force.reference_ready()
+            ref = (protocol.REF_NONE if ready is None
+                   else protocol.REF_READY if ready else protocol.REF_TAKING)
         self.link.status(now, fps=fps, frames=cam.frames, frames_dropped=cam.dropped,
                          audio_blocks=mic.ring.written, audio_dropped=mic.dropped,
                          impacts=mic.detector.onsets, heap_free=heap,
                          loop_errors=self.tasks.errors, faults=faults.bits,
-                         fault_text=faults.text(protocol.FAULT_TEXT_MAX))
+                         fault_text=faults.text(protocol.FAULT_TEXT_MAX), reference=ref,
+                         tares=self.tares)

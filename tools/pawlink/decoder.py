@@ -18,13 +18,14 @@ session: device time starts again). Device times (32 bits on the wire) are unwra
 import struct
 import zlib
 
-from .protocol import REQUEST_NAMES, P, fault_names
+from .protocol import REFERENCE_NAMES, REQUEST_NAMES, P, fault_names
 
 _HEADER = struct.Struct(P.HEADER_FMT)
 _CRC = struct.Struct(P.CRC_FMT)
 _FORCE = struct.Struct(P.FORCE_FMT)
 _TERRAIN = struct.Struct(P.TERRAIN_FMT)
 _STATUS = struct.Struct(P.STATUS_FMT)
+_STATUS_REF = struct.Struct(P.STATUS_REF_FMT)
 _FRAME = struct.Struct(P.FRAME_FMT)
 _AUDIO = struct.Struct(P.AUDIO_FMT)
 _PROB = struct.Struct(P.PROB_FMT)
@@ -36,7 +37,7 @@ _LENGTHS = {
     "hello": (4, P.MAX_PAYLOAD),
     "force": (_FORCE.size, _FORCE.size),
     "terrain": (_TERRAIN.size, _TERRAIN.size + 4 * 255),
-    "status": (_STATUS.size + 1, _STATUS.size + 1 + 255),
+    "status": (_STATUS.size + 1, _STATUS.size + 1 + 255 + _STATUS_REF.size),
     "frame": (_FRAME.size + 1, _FRAME.size + P.CHUNK_MAX),
     "audio_clip": (_AUDIO.size + 1, _AUDIO.size + P.CHUNK_MAX),
     "request": (1, 1),
@@ -230,8 +231,15 @@ class Decoder:
     def _parse_status(self, payload):
         fields = dict(zip(P.STATUS_FIELDS, _STATUS.unpack_from(payload, 0)))
         text, end = _str8(payload, _STATUS.size)
+        reference = tares = None
+        if end < len(payload):      # the reference fields: from the host's first REQ_TARE on
+            code, tares = _STATUS_REF.unpack_from(payload, end)
+            reference = REFERENCE_NAMES.get(code, "unknown")
+            end += _STATUS_REF.size
         _exact(payload, end, "status")
         fields["fault_text"] = text
+        fields["reference"] = reference
+        fields["tares"] = tares
         fields["fault_names"] = fault_names(fields["faults"])
         return fields
 

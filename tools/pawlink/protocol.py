@@ -8,8 +8,9 @@ the repository they are loaded from ``board/lib`` by path.
 
 What only the host needs is derived here from those files rather than kept on the board (it
 would cost the device heap) or written down a second time: ``encode`` frames with the
-firmware's own ``seal``; a request's name is its ``REQ_*`` constant's, a fault bit's its
-constant's in ``faults.py``, in lower case (message kinds: ``decoder.KINDS``, the same rule).
+firmware's own ``seal``; a request's name is its ``REQ_*`` constant's, a status reference
+state's its ``REF_*`` constant's, a fault bit's its constant's in ``faults.py``, in lower case
+(message kinds: ``decoder.KINDS``, the same rule).
 """
 import importlib
 import importlib.util
@@ -71,8 +72,10 @@ def _named(module, prefix=""):
                   if name.startswith(prefix) and name.isupper() and type(value) is int)
 
 
-#: request code -> name ("hello", "status", "audio_clip"): the ``REQ_*`` constants
+#: request code -> name ("hello", "status", "audio_clip", "tare"): the ``REQ_*`` constants
 REQUEST_NAMES = dict(_named(P, "REQ_"))
+#: status reference state -> name ("none", "taking", "ready"): the ``REF_*`` constants
+REFERENCE_NAMES = dict(_named(P, "REF_"))
 #: ``(bit, name)`` of every fault bit of ``board/lib/faults.py``, lowest bit first
 FAULT_BITS = tuple(_named(_faults))
 
