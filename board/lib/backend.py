@@ -89,9 +89,12 @@ class Model:
         if size != want:
             raise ModelError("%s: input has %d values, sidecar says %d" % (name, size, want))
         self.input_size = size
-        # tf.regression's input buffer, made once; only a vector (terrain) model needs one
-        vector = GENERATION == "tf" and contract["task"] == "terrain"
+        # tf.regression's input buffer, made once; only a vector model needs one (terrain,
+        # a tile-flow force model)
+        vector = GENERATION == "tf" and (contract["task"] == "terrain" or
+                                         contract["input"].get("kind") == "tile_flow")
         self._vec = array.array("f", bytearray(4 * size)) if vector else None
+        self._vnd = None                # vector_input()'s ndarray
         self._img = None
         self._inputs = [self._fill]     # made once: predict() gets the same list every frame
 
@@ -124,3 +127,37 @@ class Model:
         for i in range(self.input_size):
             v[i] = values[i]
         return tf.regression(self.net, v)
+
+    def vector_input(self):
+        """The model's input as a flat float ndarray of ``input_size`` values, made once: the
+        caller writes it in place and calls :meth:`predict_input` (nothing is copied in
+        Python, nothing allocated for the input per call).
+
+        - tf (4.4): a view (``np.frombuffer``) of the ``array('f')`` that ``tf.regression``
+          reads: its length must be ``input_width`` and it reads the items with
+          ``mp_binary_get_val_array`` into a C array on the stack (``py_tf_regression``,
+          ``src/omv/modules/py_tf.c@v4.4.2``; floats are immediate objects with
+          ``MICROPY_OBJ_REPR_C``, so no heap), the arena on fb_alloc, a new 3-float list out.
+        - ml (4.6, 5.0): an ndarray of ``input_shape`` (ml checks ndim and every dimension,
+          then reads ``len`` items densely into the tensor: ``py_ml_process_input``,
+          ``src/omv/modules/py_ml.c@v4.6.20``, ``modules/py_ml.c@v5.0.0``); the list holding
+          it is made once, but the frozen ``ml.Model.predict`` rebuilds it per call
+          (``scripts/libraries/ml/ml/model.py@v4.6.20``,
+          ``scripts/libraries/ml/ml-core/ml/model.py@v5.0.0``), and the outputs are new
+          ndarrays in a new list."""
+        if self._vnd is None:
+            if GENERATION == "ml":
+                x = np.zeros(tuple(self.input_shape))
+                self._vinputs = [x]
+                self._vnd = x.reshape((self.input_size,))
+            else:
+                if self._vec is None:
+                    self._vec = array.array("f", bytearray(4 * self.input_size))
+                self._vnd = np.frombuffer(self._vec, dtype=np.float)
+        return self._vnd
+
+    def predict_input(self):
+        """Outputs (a sequence of floats) for the values in :meth:`vector_input`."""
+        if GENERATION == "ml":
+            return self.net.predict(self._vinputs)[0].flatten()
+        return tf.regression(self.net, self._vec)

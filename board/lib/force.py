@@ -43,6 +43,15 @@ def check(img, w, h):
     return img
 
 
+def estimator(contract, model):
+    """The force estimator of a loaded model: ``ForceEstimator`` (pixels) or, for
+    ``input.kind`` "tile_flow", ``tile_flow.TileFlowEstimator`` (imported only then)."""
+    if contract["input"].get("kind") == "tile_flow":
+        import tile_flow
+        return tile_flow.TileFlowEstimator(contract, model)
+    return ForceEstimator(contract, model)
+
+
 class ForceEstimator:
     """Force in N from frames, for the model and contract of the force sidecar."""
 

@@ -26,7 +26,7 @@ def load(task, bit, models, ring, faults):
         shape, outputs, floats = model_tensors(model)
         sidecar.check_tensors(contract, shape, outputs, name, floats)
         if task == "force":
-            est = force.ForceEstimator(contract, model)
+            est = force.estimator(contract, model)
         else:
             est = terrain.TerrainTask(contract, model, ring)
     except (sidecar.SidecarError, backend.ModelError) as e:

@@ -25,6 +25,10 @@ MAX_LABELS = 16
 LABEL_MAX = 24              # bytes of one label (UTF-8)
 LABELS_BYTES = 120          # all labels with their length bytes: what the hello has room for
 REFERENCE_MAX_FRAMES = 64   # board/lib/reference.py MAX_FRAMES
+KINDS = ("pixels", "tile_flow")     # input.kind of a force model (absent: pixels)
+TILE_FLOW_MAX_PIXELS = 120 * 80     # the resized frame of a tile-flow model (its heap: ~10 B/px)
+TILE_FLOW_MAX_TILES = 16            # tile rows, tile columns
+TILE_MIN, TILE_MAX = 4, 32          # pixels of a tile's side
 MAX_ABS = 1e30              # larger numbers are taken for overflow (1e999 parses as inf)
 # feature ranges the firmware's audio ring and MFCC buffers can honour (app.RUN_RING: 4,096
 # samples, of which the window must stay readable for a block after it completes)
@@ -100,13 +104,60 @@ def _shape(c, name):
     return shape
 
 
-def _check_force(c, name):
-    _expect(c, "input.resize.method", name, ("nearest", "area"))
-    w = _int(c, "input.resize.width", name, 1, FRAME[0])
-    h = _int(c, "input.resize.height", name, 1, FRAME[1])
+def _check_pixels(c, name, h, w):
+    """``input.kind`` absent or "pixels": the resized frame itself, optionally minus the
+    unloaded sole (``input.reference``, board/lib/reference.py)."""
     _expect(c, "input.pixel_scale", name, ("x/255",))
     if _shape(c, name) != [1, h, w, 1]:
         raise SidecarError("%s: input.shape must be [1, %d, %d, 1] (input.resize)" % (name, h, w))
+    if "reference" in _get(c, "input", name):
+        if not isinstance(_get(c, "input.reference", name), dict):
+            raise SidecarError("%s: input.reference must be an object" % name)
+        _int(c, "input.reference.frames", name, 1, REFERENCE_MAX_FRAMES)
+        _expect(c, "input.reference.offset", name, (128,))
+
+
+def _check_tile_flow(c, name, h, w):
+    """``input.kind`` "tile_flow" (board/lib/tile_flow.py): the tile grid, its margin and
+    ridge, a reference (required) and the input of 2 x rows x cols values."""
+    if h * w > TILE_FLOW_MAX_PIXELS:
+        raise SidecarError("%s: input.resize %dx%d, tile_flow takes <= %d px"
+                           % (name, w, h, TILE_FLOW_MAX_PIXELS))
+    if not isinstance(_get(c, "input.tile_flow", name), dict):
+        raise SidecarError("%s: input.tile_flow must be an object" % name)
+    tiles = _get(c, "input.tile_flow.tiles", name)
+    if not isinstance(tiles, list) or len(tiles) != 2:
+        raise SidecarError("%s: input.tile_flow.tiles must be [rows, cols]" % name)
+    for t in tiles:
+        if isinstance(t, bool) or not isinstance(t, int) or not 1 <= t <= TILE_FLOW_MAX_TILES:
+            raise SidecarError("%s: input.tile_flow.tiles must be 2 integers in 1..%d"
+                               % (name, TILE_FLOW_MAX_TILES))
+    m = _int(c, "input.tile_flow.margin", name, 1, 16)
+    th, tw = (h - 2 * m) // tiles[0], (w - 2 * m) // tiles[1]
+    if not (TILE_MIN <= th <= TILE_MAX and TILE_MIN <= tw <= TILE_MAX):
+        raise SidecarError("%s: input.tile_flow: tiles of %dx%d px, need %d..%d"
+                           % (name, tw, th, TILE_MIN, TILE_MAX))
+    ridge = _number(c, "input.tile_flow.ridge", name)
+    if not 0 < ridge <= 1:
+        raise SidecarError("%s: input.tile_flow.ridge must be in (0, 1]" % name)
+    if not isinstance(_get(c, "input.reference", name), dict):
+        raise SidecarError("%s: input.reference must be an object" % name)
+    _int(c, "input.reference.frames", name, 1, REFERENCE_MAX_FRAMES)
+    n = 2 * tiles[0] * tiles[1]
+    if _shape(c, name) != [1, n]:
+        raise SidecarError("%s: input.shape must be [1, %d] (input.tile_flow.tiles)" % (name, n))
+
+
+def _check_force(c, name):
+    inp = _get(c, "input", name)
+    kind = _expect(c, "input.kind", name, KINDS) if "kind" in inp else "pixels"
+    _expect(c, "input.resize.method", name, ("nearest", "area"))
+    w = _int(c, "input.resize.width", name, 1, FRAME[0])
+    h = _int(c, "input.resize.height", name, 1, FRAME[1])
+    if kind == "tile_flow":
+        _check_tile_flow(c, name, h, w)
+    else:
+        _check_pixels(c, name, h, w)
     names = _get(c, "output.names", name)
     if not isinstance(names, list) or len(names) != 3:
         raise SidecarError("%s: output.names must list 3 outputs" % name)
@@ -116,12 +167,6 @@ def _check_force(c, name):
     output = _get(c, "output", name)
     if "units" in output:
         _expect(c, "output.units", name, ("N",))
-    inp = _get(c, "input", name)
-    if "reference" in inp:              # frames minus the unloaded sole (board/lib/reference.py)
-        if not isinstance(inp["reference"], dict):
-            raise SidecarError("%s: input.reference must be an object" % name)
-        _int(c, "input.reference.frames", name, 1, REFERENCE_MAX_FRAMES)
-        _expect(c, "input.reference.offset", name, (128,))
     lo = _numbers(c, "output.scaling.min", name, 3)
     hi = _numbers(c, "output.scaling.max", name, 3)
     for i in range(3):

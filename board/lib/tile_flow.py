@@ -1,0 +1,314 @@
+"""Tile displacement against the unloaded sole: the ``tile_flow`` force input (contract 1).
+
+The frame, area-resized to the sidecar's size (60x40 for the shipped geometry), is cut into
+``tiles`` (rows, cols) tiles inside a ``margin``; each tile's shift against the reference R
+(the unloaded sole) is one Lucas-Kanade step,
+
+    [sxx + l  sxy    ] d = -2 [bx]    bx = sum gx (f - R),  by = sum gy (f - R)
+    [sxy      syy + l]        [by]    gx = R[x+1] - R[x-1], gy = R[y+1] - R[y-1]
+
+with ``l = ridge (sxx + syy) + 1e-6``: the same function as ``single`` of
+``tools/train/tile_flow.py`` (its sign convention: a pattern moving +x columns / +y rows gives
++dx / +dy). The model's 96 inputs are the tiles' dx row by row, then their dy
+(docs/model_contract.md, ``input.kind``). Everything is ulab (C) on buffers made once:
+
+- R is the integer mean of ``reference.frames`` consecutive frames, ``(sum + K // 2) // K``
+  (as board/lib/reference.py rounds). The frames are summed into a float (h, w) buffer by one
+  in-place add a frame (sums up to 64 x 255 are exact in float32); the last frame turns the
+  sums into R in place: ``+ (K // 2 - (K - 1) / 2)``, ``* (1 / K)``, then ``+ 2**23``,
+  ``- 2**23``, which rounds to the integer in float32 arithmetic. The offset keeps the value a
+  margin of ``1 / (2K)`` from every rounding boundary, so it is ``floor((sum + K//2) / K)``
+  exactly. While R is being taken the features are zero (the model's unloaded output).
+- From R, once: the tiles' sums of gx^2, gy^2, gx gy, gx R and gy R, the inverted, ridged
+  normal matrices (as ``-2 A^-1`` in two (2 rows, cols) coefficient arrays).
+- Per frame: ``gx f`` and ``gy f`` into one float buffer (two in-place products with the
+  frame's view; the gradients are taken again from R, 3 in-place operations each, not kept),
+  the tile sums by accumulating strided views (the tile columns, then the tile rows),
+  ``- sum g R``, and the 2x2 solves as 7 in-place operations on (2 rows, cols) arrays. Every
+  value up to the solve is an integer below 2**24, so exact in float32; only the solve rounds.
+  Per frame ulab allocates only the frame's three views (frombuffer, reshape, the tiled
+  region) and the 1-element arrays of the scalar operands (``buf *= 0.0``).
+
+Written for every supported ulab (5.1.1 2-D on 4.4, 6.7.3 / 6.12 on 4.6 / 5.0): 2-D arrays
+and views only, in-place ``+= -= *=`` (a float left operand with a uint8 right one), ``np.
+frombuffer``, ``reshape`` of a dense array, ``np.zeros``; no ``out=``, no ``//``, no 3-D.
+
+The estimator the app holds (``force.estimator`` returns it for ``input.kind`` "tile_flow")::
+
+    est = TileFlowEstimator(contract, model)
+    fx, fy, fz = est.estimate(sensor.snapshot())   # est.out, reused
+    est.tare()              # retake R over the next K frames (True)
+    est.reference_ready()   # False while R is being taken
+
+Host API (training, through ``host_emulator.boardlib``; the same code computes the training
+features and the deployed ones)::
+
+    tf = boardlib.load("tile_flow", flash="board", device=runtime.Device("4.4"))
+    flow = tf.TileFlow(sidecar["input"])    # the force sidecar's input object (the design's)
+    flow.set_reference(ref_bytes)           # R = this 60x40 uint8 frame (w*h bytes, row-major)
+    # or R from K frames as the board takes it: flow.restart(); flow.add(b) K times
+    x = flow.compute(frame_bytes)           # the 96 features: a ulab float ndarray (96,),
+    features = x.tolist()                   # reused by the next call (copy it)
+
+``compute`` returns zeros while no reference is complete. Buffers: ``bytes``, ``bytearray``,
+``memoryview`` or a uint8 ndarray of w*h elements (``numpy_array.tobytes()`` on the host).
+"""
+from ulab import numpy as np
+
+import force
+
+ROUND = 8388608.0           # 2**23: x + 2**23 - 2**23 rounds x (0 <= x < 2**22) in float32
+SMALL = 1e-6                # added to the ridge, as tools/train/tile_flow.py
+
+
+def geometry(spec):
+    """(h, w, rows, cols, th, tw, margin) of a sidecar ``input`` object (checked by
+    sidecar.py): the frame, the tile grid, one tile's pixels and the margin."""
+    h = spec["resize"]["height"]
+    w = spec["resize"]["width"]
+    t = spec["tile_flow"]
+    rows, cols = t["tiles"]
+    m = t["margin"]
+    return h, w, rows, cols, (h - 2 * m) // rows, (w - 2 * m) // cols, m
+
+
+class TileFlow:
+    """The tile displacement of frames against a reference, for a sidecar ``input`` object
+    ``spec``; ``vector`` (optional) is the flat float ndarray the features go to (the model's
+    input tensor: backend.Model.vector_input()), else one is made."""
+
+    def __init__(self, spec, vector=None):
+        h, w, rows, cols, th, tw, m = geometry(spec)
+        self.frames = spec["reference"]["frames"]
+        self.ridge = spec["tile_flow"]["ridge"]
+        self.shape = (h, w)
+        self.size = h * w
+        hh, ww = rows * th, cols * tw          # the tiled region
+        self._region = (m, m + hh, m, m + ww)
+        n = 2 * rows * cols
+        self.vector = np.zeros((n,)) if vector is None else vector
+        if self.vector.shape != (n,):
+            raise ValueError("tile_flow: vector of %d values, wanted %d" % (self.vector.size, n))
+        self._out = self.vector.reshape((2 * rows, cols))   # dx rows, then dy rows: a view
+        self._acc = np.zeros((h, w))           # the frames' sums, then R (float, exact)
+        self._flat = self._acc.reshape((h * w,))
+        a = self._acc
+        self._c = a[m:m + hh, m:m + ww]                         # R over the region
+        self._grad = ((a[m:m + hh, m + 1:m + 1 + ww], a[m:m + hh, m - 1:m - 1 + ww]),
+                      (a[m + 1:m + 1 + hh, m:m + ww], a[m - 1:m - 1 + hh, m:m + ww]))
+        p = self._p = np.zeros((2 * hh, ww))    # gx * f over gy * f
+        self._top = p[0:hh, :]
+        self._bot = p[hh:2 * hh, :]
+        cs = self._cols = np.zeros((2 * hh, cols))      # sums over each tile's columns
+        self._pcols = [p[:, k::tw] for k in range(tw)]
+        self._crows = [cs[k::th, :] for k in range(th)]
+        s = self._sums = np.zeros((2 * rows, cols))     # the tile sums: x rows, then y rows
+        self._stop = s[0:rows, :]
+        self._sbot = s[rows:2 * rows, :]
+        self._k0 = np.zeros((2 * rows, cols))   # sum g R
+        self._a1 = np.zeros((2 * rows, cols))   # -2 ixx over -2 iyy
+        self._a2 = np.zeros((2 * rows, cols))   # -2 ixy over -2 ixy
+        t = self._t = np.zeros((2 * rows, cols))
+        self._ttop = t[0:rows, :]
+        self._tbot = t[rows:2 * rows, :]
+        self._rows = rows
+        self.taken = 0
+        self.goal = self.frames
+        self.restart()
+
+    # the reference ---------------------------------------------------------------------
+    def restart(self):
+        """Take R again over the next ``frames`` frames; the features are zero meanwhile."""
+        self.taken = 0
+        self.goal = self.frames
+        self._acc *= 0.0
+        self._out *= 0.0
+
+    def ready(self):
+        return self.taken >= self.goal
+
+    def add(self, buf):
+        """One frame (w*h uint8) into the reference being taken; True once R is complete."""
+        self.take(np.frombuffer(buf, dtype=np.uint8))
+        return self.ready()
+
+    def set_reference(self, buf):
+        """R = the frame ``buf`` (w*h uint8) itself, at once (host API)."""
+        self.restart()
+        self.goal = 1
+        self.take(np.frombuffer(buf, dtype=np.uint8))
+
+    def take(self, px):
+        """Add the frame ``px`` (a flat uint8 ndarray of w*h) to the sums; on the last
+        frame, make R and what the frames need of it (:meth:`_prepare`)."""
+        if px.size != self.size:
+            raise ValueError("tile_flow: frame of %d pixels, wanted %d" % (px.size, self.size))
+        self._flat += px
+        self.taken += 1
+        if self.taken >= self.goal:
+            self._prepare()
+
+    def _prepare(self):
+        k = self.taken
+        a = self._acc
+        a += k // 2 - (k - 1) / 2       # 0.5 for even K, 0 for odd: never at a .5
+        a *= 1.0 / k
+        a += ROUND
+        a -= ROUND                      # R = (sum + K // 2) // K, exact
+        s = self._sums
+        self._gradients()
+        p = self._p
+        p *= p                          # gx^2 over gy^2
+        self._tile_sums()
+        sxx = self._stop + 0.0          # copies (small, once per reference)
+        syy = self._sbot + 0.0
+        self._gradients()
+        top = self._top
+        top *= self._bot                # gx gy
+        self._tile_sums()
+        sxy = self._stop + 0.0
+        self._gradients()
+        top *= self._c
+        bot = self._bot
+        bot *= self._c                  # gx R over gy R
+        self._tile_sums()
+        k0 = self._k0
+        k0 *= 0.0
+        k0 += s
+        lam = (sxx + syy) * self.ridge + SMALL
+        sxx += lam
+        syy += lam
+        det = sxx * syy - sxy * sxy
+        det *= -0.5                     # so that -2 A^-1 = [[syy, -sxy], [-sxy, sxx]] / det
+        rows = self._rows
+        a1, a2 = self._a1, self._a2
+        a1 *= 0.0
+        a2 *= 0.0
+        v = a1[0:rows, :]               # (views: an augmented subscript would assign)
+        v += syy / det                  # -2 ixx
+        v = a1[rows:2 * rows, :]
+        v += sxx / det                  # -2 iyy
+        sxy /= det
+        sxy *= -1.0                     # -2 ixy
+        v = a2[0:rows, :]
+        v += sxy
+        v = a2[rows:2 * rows, :]
+        v += sxy
+        self._out *= 0.0                # the last reference frame's features are zero too
+
+    def _gradients(self):
+        """gx over gy of R (the doubled central differences) into the work buffer."""
+        (xp, xm), (yp, ym) = self._grad
+        top = self._top
+        top *= 0.0
+        top += xp
+        top -= xm
+        bot = self._bot
+        bot *= 0.0
+        bot += yp
+        bot -= ym
+
+    def _tile_sums(self):
+        """The work buffer's tile sums into ``_sums``: each tile's columns, then its rows."""
+        c = self._cols
+        c *= 0.0
+        for v in self._pcols:
+            c += v
+        s = self._sums
+        s *= 0.0
+        for v in self._crows:
+            s += v
+
+    # the features ----------------------------------------------------------------------
+    def compute(self, buf):
+        """The features of the frame ``buf`` (w*h uint8): ``vector`` (zero while R is not
+        complete); host API."""
+        px = np.frombuffer(buf, dtype=np.uint8)
+        if px.size != self.size:
+            raise ValueError("tile_flow: frame of %d pixels, wanted %d" % (px.size, self.size))
+        if self.ready():
+            self.features(px.reshape(self.shape))
+        return self.vector
+
+    def step(self, px):
+        """One camera frame ``px`` (a flat uint8 ndarray of w*h): while R is being taken,
+        add it (features zero), else compute its features into ``vector``."""
+        if self.taken < self.goal:
+            self.take(px)
+        else:
+            self.features(px.reshape(self.shape))
+
+    def features(self, px):
+        """``vector`` = the features of ``px`` (a 2-D uint8 (h, w) ndarray) against R."""
+        y0, y1, x0, x1 = self._region
+        f = px[y0:y1, x0:x1]
+        self._gradients()
+        v = self._top
+        v *= f
+        v = self._bot
+        v *= f                          # gx f over gy f
+        self._tile_sums()
+        self._solve()
+
+    def _solve(self):
+        s = self._sums
+        s -= self._k0                   # sum g (f - R): bx over by
+        out = self._out
+        out *= 0.0
+        out += s
+        out *= self._a1                 # -2 ixx bx over -2 iyy by
+        t = self._t
+        t *= 0.0
+        v = self._ttop
+        v += self._sbot
+        v = self._tbot
+        v += self._stop
+        t *= self._a2                   # -2 ixy by over -2 ixy bx
+        out += t
+
+
+class TileFlowEstimator:
+    """Force in N from frames for a tile-flow force model (``input.kind`` "tile_flow"): the
+    frame area-resized in place, its tile displacement into the model's input tensor, the
+    model, ``output.scaling``. The same interface as ``force.ForceEstimator``."""
+
+    def __init__(self, contract, model):
+        spec = contract["input"]
+        resize = spec["resize"]
+        self.width = resize["width"]
+        self.height = resize["height"]
+        self.hint = force.image.AREA if resize["method"] == "area" else 0
+        self.checked = False
+        self.model = model
+        self.flow = TileFlow(spec, model.vector_input())
+        self.step = self.flow.step
+        self.predict = model.predict_input
+        scaling = contract["output"]["scaling"]
+        self.low = scaling["min"]
+        self.span = [scaling["max"][i] - scaling["min"][i] for i in range(3)]
+        self.out = [0.0, 0.0, 0.0]
+
+    def tare(self):
+        """Retake the reference over the next K frames (the foot in the air): True."""
+        self.flow.restart()
+        return True
+
+    def reference_ready(self):
+        return self.flow.ready()
+
+    def estimate(self, img):
+        """[fx, fy, fz] in N: ``self.out``, the same list every call."""
+        if force._HAS_SIZE:
+            img = img.scale(x_size=self.width, y_size=self.height, hint=self.hint)
+        else:
+            img = img.scale(x_scale=self.width / img.width(), y_scale=self.height / img.height(),
+                            hint=self.hint)
+        if not self.checked:
+            force.check(img, self.width, self.height)
+            self.checked = True
+        self.step(np.frombuffer(img.bytearray(), dtype=np.uint8))
+        y = self.predict()
+        self.out[0] = y[0] * self.span[0] + self.low[0]
+        self.out[1] = y[1] * self.span[1] + self.low[1]
+        self.out[2] = y[2] * self.span[2] + self.low[2]
+        return self.out
