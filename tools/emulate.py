@@ -25,6 +25,7 @@ from tools.pawlink.decoder import Decoder
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.path.join(REPO, "models")
 MATCH_US = 60000            # an impact message belongs to the true onset within 60 ms
+FRAME_US = 1e6 / 43         # the camera's frame period (the firmware's 43 FPS)
 
 
 def probe_terrain_contract():
@@ -83,33 +84,91 @@ def stage(dest, config=None, models=MODELS, reference=True, probe=True, board=No
 
 
 class Recorder:
-    """``on_tx`` sink: decodes the link bytes as they arrive and keeps every message."""
+    """``on_tx`` sink: decodes the link bytes as they arrive and keeps every message; each one
+    also goes to ``live`` and ``tare`` (their ``update(msg)``) when given."""
 
-    def __init__(self, live=None):
+    def __init__(self, live=None, tare=None):
         self.decoder = Decoder()
         self.messages = []
         self.live = live
+        self.tare = tare
 
     def __call__(self, data, t_us):
         for msg in self.decoder.feed(bytes(data)):
             self.messages.append(msg)
             if self.live is not None:
                 self.live.update(msg)
+            if self.tare is not None:
+                self.tare.update(msg)
 
     def of(self, kind):
         return [m for m in self.messages if m.kind == kind]
 
 
+class SwingTare:
+    """The robot's side of the tare on the virtual walk: once the firmware's first hello is
+    out, REQ_TARE goes to the board one frame period after the lift-off of the first swing
+    that still has room for ``frames`` reference frames, a frame for the request to be read
+    and a frame's margin before the touch-down (a robot's controller knows its contact
+    schedule; the stimulus's gait is that schedule here). ``sent_us`` (device us the request
+    was fed, None if no swing came) and ``swing`` (its lift-off and touch-down) say what
+    happened."""
+
+    def __init__(self, frames):
+        if not (isinstance(frames, int) and 1 <= frames <= 64):
+            raise ValueError("tare: frames=%r, wanted an integer in 1..64 (the sidecar's "
+                             "input.reference.frames)" % (frames,))
+        self.frames = frames
+        self.sent_us = self.swing = None
+        self._armed = False
+
+    def update(self, msg):
+        if msg.kind != "hello" or self._armed:
+            return
+        from host_emulator import runtime
+        from tools.pawlink.protocol import P, request_frame
+        self._armed = True
+        dev = runtime.device()
+        swing = self.first_swing(dev.stimulus, dev.now_us())
+        if swing is not None:
+            self.swing = swing
+            self.sent_us = swing[0] + FRAME_US
+            data = request_frame(P.REQ_TARE, 0)[0]
+            dev.add_timer(self.sent_us, lambda d: d.serial.feed(data), host=True)
+
+    def first_swing(self, source, after_us, within_us=60e6):
+        """(lift-off, touch-down) in device us of the first swing of ``source``'s gait that
+        leaves ``frames`` + 3 frame periods from ``after_us`` or its lift-off on; None if none
+        starts within ``within_us``."""
+        gait = getattr(source, "gait", None)
+        if gait is None:
+            raise ValueError("tare: stimulus %s has no contact schedule (virtual:walk has)"
+                             % type(source).__name__)
+        need = (self.frames + 3) * FRAME_US
+        k = max(gait.step_index(after_us), 0)
+        while True:
+            gait.touchdowns(gait.steps["t0"][k] + 3e6)     # the next steps drawn
+            t0, stance = gait.steps["t0"], gait.steps["stance"]
+            lift, down = max(t0[k] + stance[k], after_us), t0[k + 1]
+            if lift - after_us > within_us:
+                return None
+            if down - lift >= need:
+                return float(lift), float(down)
+            k += 1
+
+
 def run(firmware="4.4", seconds=20.0, stimulus="virtual:walk", config=None, live=None,
-        flash=None, rx=None, costs="central"):
+        flash=None, rx=None, costs="central", tare=None):
     """Run the firmware; return (RunResult, Recorder, notes). ``rx``: host-to-board bytes,
-    ``[(t_us, bytes), ...]`` (``runner.run``); ``costs``: ``"central"`` or ``"pessimistic"``."""
+    ``[(t_us, bytes), ...]`` (``runner.run``); ``costs``: ``"central"`` or ``"pessimistic"``;
+    ``tare``: K, the force reference's frames: send REQ_TARE in the first swing after the
+    hello with room for K frames (:class:`SwingTare`, kept as ``rec.tare``)."""
     tmp = None
     notes = []
     if flash is None:
         tmp = tempfile.TemporaryDirectory(prefix="paw-emulate-")
         flash, notes = stage(tmp.name, config)
-    rec = Recorder(live)
+    rec = Recorder(live, None if tare is None else SwingTare(tare))
     truth = tempfile.NamedTemporaryFile(prefix="paw-truth-", suffix=".csv", delete=False)
     truth.close()
     try:

@@ -7,6 +7,7 @@ The installed package's console command (tools/pawlink/pyproject.toml); in the r
     monitor PORT [--once --duration S]
     record PORT --out FILE.mcap [--csv OUT] [--frame-id paw] [--duration S] [--force]
     serve PORT [--host 127.0.0.1] [--port 8765]
+    tare PORT [--duration S]          REQ_TARE (the foot in the air); prints the paw's answer
     (live commands: [--baud B] [--hello-timeout S] [--reconnect-timeout S])
 
 PORT is a serial device (/dev/ttyACM0), the emulator's pty (/dev/pts/N), a pyserial URL
@@ -102,6 +103,31 @@ def _progress(counts, stats):
     sys.stderr.flush()
 
 
+def tare(paw, port, seconds=5.0):
+    """Send REQ_TARE and return the paw's answer as one line; CliError when its force model has
+    no reference or no answer comes within ``seconds``. A status is asked for first, so that
+    the answer is told from a status already on its way: the answer is the first status after
+    the tare with the reference fields and another tare count (or ``none``)."""
+    before, sent = False, False         # before: the tare count of the status before the tare
+    for msg in paw.messages(seconds):
+        if msg.kind != "status":
+            if before is False and not sent:
+                paw.connection.request(P.REQ_STATUS)
+                sent = True             # the status request
+            continue
+        if before is False:
+            before = msg.tares          # None: no tare since the paw booted
+            if not paw.tare():
+                raise CliError("%s: could not write the tare request" % port)
+            continue
+        if msg.reference == "none":
+            raise CliError("%s: the paw's force model has no reference to tare (a model "
+                           "without input.reference, or none loaded): nothing changed" % port)
+        if msg.reference is not None and msg.tares != before:
+            return "%s: tare %d taken, reference %s" % (port, msg.tares, msg.reference)
+    raise CliError("%s: no answer to the tare within %g s" % (port, seconds))
+
+
 def _serve_module():
     """``serve``, whose foxglove-sdk is the package's ``serve`` extra."""
     try:
@@ -149,6 +175,8 @@ def main(argv=None):
     q.add_argument("--chunk-kib", type=int, default=16,
                    help="MCAP chunk size: a killed recorder loses at most one chunk")
     q.add_argument("--force", action="store_true", help="overwrite existing --out / --csv files")
+    live("tare", "ask the paw to retake its unloaded force reference (send it with the foot "
+                 "in the air); --duration: seconds to wait for the answer (default 5)")
     q = live("serve", "live Foxglove WebSocket server")
     q.add_argument("--host", default="127.0.0.1", help="bind address (default localhost only)")
     q.add_argument("--port", dest="ws_port", type=int, default=8765)
@@ -185,7 +213,9 @@ def _command(args):
         serve = _serve_module()
     paw = api.open(args.port, baudrate=args.baud, hello_timeout=args.hello_timeout,
                    reconnect_timeout=args.reconnect_timeout)
-    if args.command == "monitor":
+    if args.command == "tare":
+        sys.stdout.write(tare(paw, args.port, args.duration or 5.0) + "\n")
+    elif args.command == "monitor":
         from . import monitor
         if args.once or args.duration:
             sys.stdout.write(monitor.capture(paw, args.duration or 3.0))

@@ -15,6 +15,8 @@ Every message has ``kind`` (``force``, ``terrain``, ``status``, ``hello``, ``fra
 ``time.time()`` seconds at which the data was measured, from the clock fit) and its fields as
 attributes (docs/protocol.md). Terrain messages also carry ``probabilities`` (label ->
 probability) and ``t_impact_host``.
+
+    paw.tare()                  # in swing: the paw retakes its unloaded force reference
 """
 import collections
 
@@ -68,6 +70,14 @@ class Paw:
     def request_audio_clip(self):
         """Ask the paw for the raw audio of its last impact window (an ``audio_clip`` message)."""
         return self.connection.request(P.REQ_AUDIO_CLIP)
+
+    def tare(self):
+        """Ask the paw to retake its force model's unloaded reference over its next frames
+        (``input.reference.frames`` of its sidecar, 186 ms for 8): send it while the foot is in
+        the air, early in a swing. The paw answers with a status whose ``reference`` is
+        ``"taking"`` and whose ``tares`` is one more, or ``"none"`` (nothing changed) when its
+        force model has no reference or none is loaded. True if the request was written."""
+        return self.connection.request(P.REQ_TARE)
 
     def close(self):
         self.connection.close()

@@ -43,7 +43,7 @@ import serial
 
 from .clock import ClockMap
 from .decoder import Decoder
-from .protocol import P, encode
+from .protocol import P, request_frame
 
 
 #: USB baud pawlink sets by default. USB CDC ignores the rate, except that OpenMV gives some rates
@@ -165,20 +165,13 @@ class Connection:
     __iter__ = messages
 
     def request(self, code):
-        """Send a request (``P.REQ_HELLO``, ``P.REQ_STATUS``, ``P.REQ_AUDIO_CLIP``)."""
+        """Send a request (``P.REQ_HELLO``, ``P.REQ_STATUS``, ``P.REQ_AUDIO_CLIP``,
+        ``P.REQ_TARE``); False when no port is open or the write fails."""
         port = self._port
         if port is None:
             return False
-        # skip sequence numbers whose frame holds 0x03: while main.py runs USB_VCP(0) is
-        # attached to the REPL and Ctrl-C raises KeyboardInterrupt in the firmware
-        # (usbd_cdc_receive, interrupt char set by pyexec); no request code is 3
-        if code == 3:
-            raise ValueError("request code 3 would be Ctrl-C to the board")
-        for _ in range(64):
-            frame = encode(P.REQUEST, self._seq, 0, bytes([code]))
-            self._seq = (self._seq + 1) & 0xFFFF
-            if 3 not in frame:
-                break
+        # a sequence number whose frame holds no 0x03 (Ctrl-C to the board); no code is 3
+        frame, self._seq = request_frame(code, self._seq)
         try:
             port.write(frame)
             port.flush()

@@ -65,6 +65,21 @@ def encode(mtype, seq, t_us, payload):
     return bytes(buf)
 
 
+def request_frame(code, seq):
+    """``(frame, next seq)``: the request ``code`` framed with the first sequence number from
+    ``seq`` on whose frame holds no 0x03 byte. While main.py runs, USB_VCP(0) is attached to
+    the REPL and a 0x03 (Ctrl-C, the interrupt character pyexec sets) raises
+    KeyboardInterrupt in the firmware (usbd_cdc_receive), which is why no request code is 3."""
+    if code == 3:
+        raise ValueError("request code 3 would be Ctrl-C to the board")
+    for _ in range(64):
+        frame = encode(P.REQUEST, seq, 0, bytes([code]))
+        seq = (seq + 1) & 0xFFFF
+        if 3 not in frame:
+            break
+    return frame, seq
+
+
 def _named(module, prefix=""):
     """``(value, name)`` of ``module``'s upper-case int constants starting with ``prefix``, the
     name lower-cased without the prefix, in value order."""

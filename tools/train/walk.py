@@ -6,9 +6,14 @@ For each unit the unmodified firmware (``board/main.py``, profile 4.4 unless ``-
 runs on ``virtual:walk,unit=U,seed=S`` with the force model of ``--models`` (a folder with
 ``force.tflite`` + ``force.json``; the terrain model is taken from there too, or from
 ``models/``); its force messages are scored against the walk's truth by ``tools.emulate.score``.
-A model with ``input.reference`` takes its reference from the first frames after boot, as on a
-paw (the walk starts in swing). Figures go to stdout and, with ``--json``, to a file.
+A model with ``input.reference`` (pixels or tile flow) takes its reference from the first
+frames after boot, which on the walk come under load (the firmware is up at 0.56 s, the first
+stance starts at 0.1-0.4 s); so the robot's side sends REQ_TARE in the first swing after the
+hello with room for the reference's K frames (``tools.emulate.SwingTare``), and the paw
+retakes it there (``tare=False``: the boot reference kept). Figures go to stdout and, with
+``--json``, to a file.
 """
+import json
 import os
 import shutil
 import tempfile
@@ -16,8 +21,18 @@ import tempfile
 from tools import emulate
 
 
-def walk(models, units, seconds=10.0, seed=0, firmware="4.4"):
-    """[{unit, force_mag_mae_n, force_mae_n, force_messages, frames_dropped}] per unit."""
+def reference_frames(models):
+    """K of the force sidecar's ``input.reference`` in ``models``, None without one."""
+    with open(os.path.join(models, "force.json")) as f:
+        spec = json.load(f)["input"].get("reference")
+    return None if spec is None else spec["frames"]
+
+
+def walk(models, units, seconds=10.0, seed=0, firmware="4.4", tare=True):
+    """[{unit, force_mag_mae_n, force_mae_n, force_messages, frames_dropped, tare_s}] per
+    unit; ``tare``: REQ_TARE in the first long swing when the model has a reference
+    (``tare_s``: when it was sent, device s; None: not sent)."""
+    frames = reference_frames(models) if tare else None
     out = []
     for unit in units:
         with tempfile.TemporaryDirectory(prefix="paw-walk-") as tmp:
@@ -33,7 +48,8 @@ def walk(models, units, seconds=10.0, seed=0, firmware="4.4"):
             finally:
                 shutil.rmtree(src, ignore_errors=True)
             result, rec, _ = emulate.run(firmware, seconds=seconds, flash=flash,
-                                         stimulus="virtual:walk,unit=%d,seed=%d" % (unit, seed))
+                                         stimulus="virtual:walk,unit=%d,seed=%d" % (unit, seed),
+                                         tare=frames)
             if result.error is not None:
                 raise RuntimeError("unit %d: firmware stopped: %s" % (unit, result.error))
             s = emulate.score(result, rec)
@@ -41,5 +57,7 @@ def walk(models, units, seconds=10.0, seed=0, firmware="4.4"):
                         "force_mae_n": s.get("force_mae_n"),
                         "force_messages": s.get("force_messages"),
                         "frames_dropped": s["frames_dropped"], "seconds": seconds, "seed": seed,
-                        "firmware": firmware})
+                        "firmware": firmware,
+                        "tare_s": (None if rec.tare is None or rec.tare.sent_us is None
+                                   else round(rec.tare.sent_us / 1e6, 3))})
     return out

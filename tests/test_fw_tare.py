@@ -1,0 +1,168 @@
+"""The tare (REQ_TARE) in the firmware's parts under the emulator: ``Reference.restart`` makes
+the next K frames the reference (not the boot frames), ``ForceEstimator.tare`` /
+``reference_ready``, a model without a reference unchanged by a tare, and the taking frame's
+device time (whole-array operations: the per-pixel loop took 11.2 ms of the 23 ms frame).
+The whole firmware answering the request: tests/test_fw_tare_app.py."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from host_emulator import boardlib, runtime
+from host_emulator.profiles import NAMES as PROFILES
+
+REPO = Path(__file__).resolve().parents[1]
+BOARD = str(REPO / "board")
+
+
+def _image(pixels):
+    from host_emulator.openmv import image
+    h, w = pixels.shape
+    return image.Image(w, h, image.GRAYSCALE, buffer=bytearray(pixels.astype(np.uint8).tobytes()))
+
+
+def _pixels(img):
+    from host_emulator.openmv import image
+    return image.pixels(img).astype(np.int32)
+
+
+def _want(frames, k, n_ref):
+    """The difference of frame k from the mean of the reference frames so far (as at boot)."""
+    n = min(k + 1, n_ref)
+    mean = (frames[:n].sum(axis=0) + n // 2) // n
+    return np.clip(frames[k] - mean + 128, 0, 255)
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_after_restart_the_next_frames_are_the_reference_not_the_boot_frames(profile):
+    dev = runtime.Device(profile)
+    runtime.set_device(dev)
+    ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
+    rng = np.random.default_rng(5)
+    boot = rng.integers(0, 256, (4, 30, 45)).astype(np.int32)
+    swing = rng.integers(0, 256, (9, 30, 45)).astype(np.int32)
+    swing[:5, :8] = rng.integers(210, 256, (5, 8, 45))     # far from the boot frames there
+    ref = ref_mod.Reference({"frames": 5, "offset": 128}, 45, 30)
+    for k in range(4):
+        ref.apply(_image(boot[k]))
+    assert not ref.ready()
+    ref.apply(_image(boot[0]))          # the boot reference's 5th frame
+    assert ref.ready()
+    ref.restart()
+    assert not ref.ready()
+    for k in range(9):
+        img = _image(swing[k])
+        ref.apply(img)
+        assert np.array_equal(_pixels(img), _want(swing, k, 5)), (profile, k)
+        assert ref.ready() == (k >= 4)
+
+
+def test_a_restart_while_taking_starts_again():
+    dev = runtime.Device("4.4")
+    runtime.set_device(dev)
+    ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
+    rng = np.random.default_rng(6)
+    frames = rng.integers(0, 256, (6, 30, 45)).astype(np.int32)
+    ref = ref_mod.Reference({"frames": 3, "offset": 128}, 45, 30)
+    ref.apply(_image(frames[0]))
+    ref.apply(_image(frames[1]))
+    ref.restart()
+    for k in range(2, 6):
+        img = _image(frames[k])
+        ref.apply(img)
+        assert np.array_equal(_pixels(img), _want(frames[2:], k - 2, 3)), k
+    assert ref.ready()
+
+
+@pytest.mark.parametrize("profile", ["4.4", "5.0"])
+def test_a_taking_frame_fits_the_frame_with_room(profile):
+    """Device time of one taking frame of the 45x30 reference (K = 8), central costs: the old
+    per-pixel loop took 11,201 / 11,295 us on 4.4 / 5.0; whole-array operations 909 / 953."""
+    dev = runtime.Device(profile)
+    runtime.set_device(dev)
+    board = boardlib.board(BOARD, dev)
+    ref_mod = board.module("reference")
+    ref = ref_mod.Reference({"frames": 8, "offset": 128}, 45, 30)
+    rng = np.random.default_rng(0)
+    spent = []
+    with boardlib.accounting(dev, board):
+        for _ in range(10):
+            img = _image(rng.integers(0, 256, (30, 45)))
+            t0 = dev.now_us()
+            ref.apply(img)
+            spent.append(dev.now_us() - t0)
+    taking, taken = spent[:8], spent[8:]
+    assert max(taking) < 1200, taking          # 909 / 953 us measured at 580f5a4
+    assert max(taken) < 100, taken              # two image operations
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_nothing_is_allocated_per_frame_once_a_retaken_reference_is_complete(profile):
+    dev = runtime.Device(profile)
+    runtime.set_device(dev)
+    ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
+    ref = ref_mod.Reference({"frames": 2, "offset": 128}, 45, 30)
+    img = _image(np.full((30, 45), 77))
+    for _ in range(2):
+        ref.apply(img)
+    ref.restart()
+    for _ in range(2):
+        ref.apply(img)
+    before = dev.heap.used
+    for _ in range(50):
+        ref.apply(img)
+    assert dev.heap.used == before
+
+
+class _Echo:
+    """A model that returns three of its input pixels (what reached it), scaled to 0..1."""
+
+    def predict_image(self, img):
+        from host_emulator.openmv import image
+        p = image.pixels(img).astype(np.float64) / 255.0
+        return [p[0, 0], p[15, 20], p[29, 44]]
+
+
+def _frame(level):
+    from host_emulator.openmv import image
+    return image.Image(240, 160, image.GRAYSCALE,
+                       buffer=bytearray(np.full((160, 240), level, np.uint8).tobytes()))
+
+
+def _contract(reference=True):
+    c = {"input": {"resize": {"method": "nearest", "width": 45, "height": 30}},
+         "output": {"scaling": {"min": [0, 0, 0], "max": [255, 255, 255]}}}
+    if reference:
+        c["input"]["reference"] = {"frames": 2, "offset": 128}
+    return c
+
+
+@pytest.mark.parametrize("profile", ["4.4", "5.0"])
+def test_the_estimator_tare_retakes_its_reference(profile):
+    dev = runtime.Device(profile)
+    runtime.set_device(dev)
+    force = boardlib.load("force", flash=BOARD, device=dev)
+    est = force.ForceEstimator(_contract(), _Echo())
+    assert est.reference_ready() is False
+    for _ in range(2):                  # the boot reference: under load (level 150)
+        assert tuple(est.estimate(_frame(150))) == (128, 128, 128)
+    assert est.reference_ready() is True
+    assert round(est.estimate(_frame(100))[0]) == 78          # 100 - 150 + 128
+    assert est.tare() is True
+    assert est.reference_ready() is False
+    assert tuple(est.estimate(_frame(100))) == (128, 128, 128)   # taking: against its mean
+    assert tuple(est.estimate(_frame(100))) == (128, 128, 128)
+    assert est.reference_ready() is True
+    assert round(est.estimate(_frame(110))[0]) == 138         # 110 - 100 + 128: the new one
+
+
+def test_a_tare_without_a_reference_changes_nothing():
+    dev = runtime.Device("4.4")
+    runtime.set_device(dev)
+    force = boardlib.load("force", flash=BOARD, device=dev)
+    est = force.ForceEstimator(_contract(reference=False), _Echo())
+    assert est.reference_ready() is None
+    assert round(est.estimate(_frame(90))[0]) == 90
+    assert est.tare() is False
+    assert est.reference is None and est.reference_ready() is None
+    assert round(est.estimate(_frame(90))[0]) == 90

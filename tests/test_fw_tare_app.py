@@ -1,0 +1,174 @@
+"""REQ_TARE through the whole firmware under the emulator (profile 4.4): the request decoded and
+acted on, the answer and the reference fields of the status (absent until a tare, so older
+hosts get the status they know), a tare without a reference harmless and visible, no frame
+without its force message, and the virtual walk's host sending the tare inside a swing: the K
+frames the firmware takes as its reference are all unloaded by the stimulus's truth.
+
+The force model is the shipped one (models/force.tflite) under a sidecar with
+``input.reference``: its outputs are no measure here, only which frames it is fed."""
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tools import emulate
+from tools.pawlink.protocol import P, request_frame
+
+REPO = Path(__file__).resolve().parents[1]
+FRAME_US = 1e6 / 43
+K = 8
+
+# the firmware itself says which frames it takes into the reference (the camera's frame time)
+LOGGED = """import sys
+sys.path.append("lib")
+import app
+a = app.App()
+ref = a.force.reference
+take = ref._take
+def logged(img):
+    print("REF %d" % a.camera.last_frame)
+    take(img)
+ref._take = logged
+a.run()
+"""
+
+
+def _models(tmp, reference=True):
+    """A models folder: the shipped force model, with ``input.reference`` when asked."""
+    out = tmp / "models"
+    out.mkdir()
+    side = json.loads((REPO / "models" / "force.json").read_text())
+    if reference:
+        side["input"]["reference"] = {"frames": K, "offset": 128}
+    (out / "force.json").write_text(json.dumps(side))
+    shutil.copy(REPO / "models" / side["model"], out / side["model"])
+    return str(out)
+
+
+def _flash(tmp, reference=True, logged=False, config=None):
+    flash = tmp / "flash"
+    flash.mkdir()
+    emulate.stage(str(flash), config=config, models=_models(tmp, reference))
+    if logged:
+        (flash / "main.py").write_text(LOGGED)
+    return str(flash)
+
+
+def _tare_at(t_us):
+    return [(t_us, request_frame(P.REQ_TARE, 0)[0])]
+
+
+pytestmark = pytest.mark.skipif(not (REPO / "models" / "force.tflite").exists(),
+                                reason="no shipped models/force.tflite")
+
+
+def _ref_frames(out):
+    return [int(t) for t in re.findall(r"^REF (\d+)", out, re.M)]
+
+
+def test_a_tare_retakes_the_reference_and_the_status_says_so(tmp_path, capsys):
+    flash = _flash(tmp_path, logged=True)
+    result, rec, _ = emulate.run("4.4", seconds=3.2, flash=flash, rx=_tare_at(1_500_000))
+    assert result.error is None
+    taken = _ref_frames(capsys.readouterr().out)
+    # the boot reference (its first frames), then K more after the request, none between
+    assert len(taken) == 2 * K and taken[K] > 1_500_000 > taken[K - 1]
+    status = rec.of("status")
+    before = [m for m in status if m.t_device_us < 1_500_000]
+    assert before and all(m.reference is None and m.tares is None for m in before)
+    answer = [m for m in status if 1_500_000 <= m.t_device_us < 1_500_000 + 2 * FRAME_US]
+    assert len(answer) == 1 and answer[0].reference == "taking" and answer[0].tares == 1
+    # the reference frames: the K camera frames after the answer
+    forces = [m.t_device_us for m in rec.of("force")]
+    after = [t for t in forces if t > answer[0].t_device_us][:K]
+    assert after == taken[K:]
+    later = [m for m in status if m.t_device_us > taken[-1]]
+    assert later and all(m.reference == "ready" and m.tares == 1 for m in later)
+    assert status[-1].loop_errors == 0 and status[-1].faults == 0
+    # never dark: a force message for every frame around the tare
+    near = np.diff([t for t in forces if 1_300_000 <= t <= 2_000_000])
+    assert result.summary["frames_dropped"] == 0 and near.max() < 1.5 * FRAME_US
+
+
+def test_before_any_tare_the_status_is_the_old_layout_byte_for_byte(tmp_path):
+    """An older decoder takes 40 bytes, the fault text's str8 and nothing after: so is every
+    status on the wire until a host sends a tare, and 3 bytes longer after it."""
+    from host_emulator import runner
+    flash = _flash(tmp_path)
+    log = tmp_path / "serial.bin"
+    result = runner.run(str(Path(flash) / "main.py"), flash=flash, seconds=3.2,
+                        stimulus="virtual:walk", serial_log=str(log), rx=_tare_at(1_500_000))
+    assert result.exit_code == 0
+    data = log.read_bytes()
+    lengths = []                        # (t_us, payload length, fault text length)
+    for m in re.finditer(re.escape(P.SYNC), data):
+        i = m.start()
+        if data[i + 2:i + 4] == bytes([P.VERSION, P.STATUS]):
+            t_us = int.from_bytes(data[i + 6:i + 10], "little")
+            n = int.from_bytes(data[i + 10:i + 12], "little")
+            lengths.append((t_us, n, data[i + 12 + P.STATUS_SIZE]))
+    old = [(n, k) for t, n, k in lengths if t < 1_500_000]
+    new = [(n, k) for t, n, k in lengths if t >= 1_500_000]
+    assert old and all(n == P.STATUS_SIZE + 1 + k for n, k in old)
+    assert new and all(n == P.STATUS_SIZE + 1 + k + P.STATUS_REF_SIZE for n, k in new)
+
+
+@pytest.mark.parametrize("reference, config", [(False, None),
+                                               (True, {"tasks": {"force": False}})])
+def test_a_tare_without_a_reference_is_harmless_and_answered_none(tmp_path, reference, config):
+    flash = _flash(tmp_path, reference=reference, config=config)
+    base, rec0, _ = emulate.run("4.4", seconds=2.2, flash=flash)
+    result, rec, _ = emulate.run("4.4", seconds=2.2, flash=flash, rx=_tare_at(1_200_000))
+    assert result.error is None
+    status = rec.of("status")
+    answer = [m for m in status if m.t_device_us >= 1_200_000]
+    assert answer and all(m.reference == "none" and m.tares == 0 for m in answer)
+    assert status[-1].loop_errors == 0 and status[-1].faults == 0
+    # the force stream is the run's without the tare, message for message
+    assert ([(m.t_device_us, m.fx, m.fy, m.fz) for m in rec.of("force")]
+            == [(m.t_device_us, m.fx, m.fy, m.fz) for m in rec0.of("force")])
+
+
+def test_the_walk_host_tares_in_a_swing_and_the_reference_frames_are_unloaded(tmp_path,
+                                                                                capsys):
+    flash = _flash(tmp_path, logged=True)
+    result, rec, _ = emulate.run("4.4", seconds=3.0, flash=flash, tare=K,
+                                 stimulus="virtual:walk,unit=0,seed=0")
+    assert result.error is None
+    taken = _ref_frames(capsys.readouterr().out)
+    assert len(taken) == 2 * K
+    sent, (lift, down) = rec.tare.sent_us, rec.tare.swing
+    hello = rec.of("hello")[0].t_device_us
+    assert hello < lift < sent < taken[K] and taken[-1] < down
+    gait = result.device.stimulus.gait
+    poses, stance = gait.pose(np.array(taken, np.float64))
+    assert not stance[K:].any() and np.all(poses[K:, :3] == 0.0)     # the tare's: unloaded
+    assert stance[:K].any()             # the boot reference's: under load on this walk
+    answer = [m for m in rec.of("status") if m.tares == 1]
+    assert answer and answer[0].reference == "taking"
+
+
+def test_the_walk_host_skips_a_swing_too_short_for_the_reference():
+    from tools.virtual_paw.stimulus import make
+    source = make(unit=0, seed=0)
+    gait = source.gait
+    gait.touchdowns(30e6)
+    t0, stance = gait.steps["t0"], gait.steps["stance"]
+    swings = [(t0[k] + stance[k], t0[k + 1]) for k in range(len(t0) - 1)]
+    for frames in (8, 12):         # 12: the first swings (321, 242, 246 ms) are too short
+        lift, down = emulate.SwingTare(frames).first_swing(source, 0.5e6)
+        need = (frames + 3) * FRAME_US
+        assert down - lift >= need
+        earlier = [s for s in swings if s[0] >= 0.5e6 and s[0] < lift]
+        assert all(d - max(a, 0.5e6) < need for a, d in earlier)
+        assert len(earlier) == (0 if frames == 8 else 3)
+    # 64 frames need 67 periods (1.56 s): no swing of this walk is that long (at most 45 %
+    # of a step of 1 s)
+    assert emulate.SwingTare(64).first_swing(source, 0.5e6, within_us=20e6) is None
+    with pytest.raises(ValueError, match="tare: frames=0, wanted an integer in 1..64"):
+        emulate.SwingTare(0)
+    with pytest.raises(ValueError, match="has no contact schedule"):
+        emulate.SwingTare(8).first_swing(object(), 0)
