@@ -1,0 +1,84 @@
+"""pawlink's tare against the real firmware: board/main.py under the emulator on its pty (paced
+to the wall clock), with the shipped force model under a sidecar with ``input.reference``
+(tests/test_fw_tare_app.py) or without one. ``Paw.tare()`` gets the answer status (``taking``,
+one more tare) and then ``ready``; ``pawlink tare PORT`` prints the answer, and says in one
+line (exit 2) that a paw whose force model has no reference has nothing to tare."""
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.test_fw_tare_app import _flash
+from tools import pawlink
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+pytestmark = pytest.mark.skipif(not (ROOT / "models" / "force.tflite").exists(),
+                                reason="no shipped models/force.tflite")
+
+
+def _start(flash, seconds):
+    proc = subprocess.Popen(
+        [PY, "-m", "host_emulator", "run", str(Path(flash) / "main.py"), "--flash", flash,
+         "--pty", "--stimulus", "virtual:walk", "--seconds", str(seconds)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    err, pty = [], None
+    deadline = time.monotonic() + 60
+    while pty is None and time.monotonic() < deadline and proc.poll() is None:
+        line = proc.stderr.readline()
+        err.append(line)
+        match = re.match(r"PTY (\S+)", line)
+        pty = match.group(1) if match else None
+    if pty is None:
+        proc.kill()
+        pytest.fail("the emulator gave no 'PTY /dev/pts/N' line:\n" + "".join(err))
+    threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True).start()
+    return pty, proc
+
+
+def _cli(pty, seconds=15):
+    return subprocess.run([PY, "-m", "tools.pawlink", "tare", pty, "--hello-timeout", "30",
+                           "--duration", str(seconds)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=90)
+
+
+def test_the_client_tares_and_sees_the_reference_retaken(tmp_path):
+    pty, proc = _start(_flash(tmp_path), 60)
+    try:
+        paw = pawlink.open(pty, hello_timeout=30, reconnect=False)
+        seen, sent = [], False
+        for msg in paw.messages(30):
+            if msg.kind != "status":
+                continue
+            if not sent:
+                assert msg.reference is None and msg.tares is None    # no tare yet
+                assert paw.tare() is True
+                sent = True
+                continue
+            seen.append((msg.reference, msg.tares))
+            if msg.reference == "ready":
+                break
+        paw.close()
+        assert seen[0] == ("taking", 1) and seen[-1] == ("ready", 1), seen
+        out = _cli(pty)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout == "%s: tare 2 taken, reference taking\n" % pty
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_the_cli_says_a_paw_without_a_reference_has_nothing_to_tare(tmp_path):
+    pty, proc = _start(_flash(tmp_path, reference=False), 40)
+    try:
+        out = _cli(pty)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr == ("error: %s: the paw's force model has no reference to tare (a model "
+                          "without input.reference, or none loaded): nothing changed\n" % pty)
