@@ -3,7 +3,9 @@ to the wall clock), with the shipped force model under a sidecar with ``input.re
 (tests/test_fw_tare_app.py) or without one. ``Paw.tare()`` gets the answer status (``taking``,
 one more tare) and then ``ready``; ``pawlink tare PORT`` prints the answer, and says in one
 line (exit 2) that a paw whose force model has no reference has nothing to tare."""
+import csv
 import re
+import struct
 import subprocess
 import sys
 import threading
@@ -82,3 +84,31 @@ def test_the_cli_says_a_paw_without_a_reference_has_nothing_to_tare(tmp_path):
     assert out.returncode == 2 and out.stdout == ""
     assert out.stderr == ("error: %s: the paw's force model has no reference to tare (a model "
                           "without input.reference, or none loaded): nothing changed\n" % pty)
+
+
+def _status(text=b"", extra=b""):
+    from tools.pawlink.protocol import P, encode
+    payload = struct.pack(P.STATUS_FMT, 43.0, *range(1, 10)) + bytes([len(text)]) + text + extra
+    return encode(P.STATUS, 0, 1000, payload)
+
+
+def test_the_decoder_reads_the_reference_fields_when_they_follow_and_none_before(tmp_path):
+    from tools.pawlink.csvout import CsvWriter
+    from tools.pawlink.decoder import Decoder
+    from tools.pawlink.protocol import P
+    dec = Decoder()
+    plain, = dec.feed(_status(b"camera"))
+    assert plain.reference is None and plain.tares is None and plain.fault_text == "camera"
+    for code, name in ((P.REF_NONE, "none"), (P.REF_TAKING, "taking"), (P.REF_READY, "ready"),
+                       (9, "unknown")):
+        msg, = dec.feed(_status(b"x", struct.pack(P.STATUS_REF_FMT, code, 65535)))
+        assert (msg.reference, msg.tares, msg.fault_text) == (name, 65535, "x")
+    dec.feed(_status(b"", b"\x01\x02"))       # 2 bytes after the text: not the layout
+    assert dec.stats.malformed == 1 and dec.stats.messages == 5
+    out = tmp_path / "s.csv"
+    w = CsvWriter(str(out), P.TERRAIN_LABELS)
+    w.write(plain)
+    w.write(msg)
+    w.close()
+    rows = list(csv.DictReader(out.open()))
+    assert [(r["reference"], r["tares"]) for r in rows] == [("", ""), ("unknown", "65535")]

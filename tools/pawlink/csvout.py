@@ -1,7 +1,8 @@
 """One CSV row per message: type, seq, t_us, t_device_us, t_host, then the fields of every type.
 
 Columns after the first five: ``fx, fy, fz`` (N); ``label, label_index, impact_t_us`` and one
-``p_<class>`` per terrain class; the status fields by name (``fault_names`` joined by ``|``);
+``p_<class>`` per terrain class; the status fields by name (``fault_names`` joined by ``|``;
+``reference``, ``tares`` empty before a tare);
 ``fw_version, profile, models`` (``name:hexdigest`` joined by ``|``); ``index, width, height``
 for frames; ``first_sample_t_us, rate, n_samples`` for audio clips. Cells that do not apply to
 a row's type are empty.
@@ -16,8 +17,8 @@ BASE = ["type", "seq", "t_us", "t_device_us", "t_host"]
 def columns(labels):
     return (BASE + list(P.FORCE_FIELDS) + ["label", "label_index", "impact_t_us"]
             + ["p_" + name for name in labels] + list(P.STATUS_FIELDS)
-            + ["fault_text", "fault_names", "fw_version", "profile", "models", "index", "width",
-               "height", "first_sample_t_us", "rate", "n_samples"])
+            + ["fault_text", "fault_names", "reference", "tares", "fw_version", "profile",
+               "models", "index", "width", "height", "first_sample_t_us", "rate", "n_samples"])
 
 
 def row(msg, labels):
