@@ -1,6 +1,7 @@
 """`make emulate`: the firmware on the virtual paw, decoded live and scored against the truth.
 
     python -m tools.emulate --firmware 4.4 --seconds 20 [--stimulus virtual:walk] [--png PATH]
+                            [--tare]
 
 Runs ``board/main.py`` under the emulator (``host_emulator.runner.run``) on a staged flash
 (``stage``: the repository's models, or the published reference models when no trained model
@@ -8,7 +9,8 @@ is there yet, which the output says), decodes the link bytes as they come with
 ``tools.pawlink.decoder.Decoder``, shows force and terrain next to the ground truth, then prints
 a summary and writes ``build/emulate.png`` (``make figures``: ``reports/emulate.png``).
 The scoring (``score``) is shared with the
-firmware tests and benchmark.
+firmware tests and benchmark. ``--tare`` (``run(tare=K)``) has the host send REQ_TARE in the
+first swing after the hello long enough for the force reference's K frames (``SwingTare``).
 """
 import argparse
 import json
@@ -81,6 +83,17 @@ def stage(dest, config=None, models=MODELS, reference=True, probe=True, board=No
         notes.append(note)
     flash_image.stage(dest, board=board, chosen=chosen, config=config, missing_ok=True)
     return dest, notes
+
+
+def reference_frames(flash, default=8):
+    """K of the staged force sidecar's ``input.reference`` in ``flash``; ``default`` without
+    one (the tare is then answered ``none`` and changes nothing)."""
+    path = os.path.join(flash, "models", "force.json")
+    if not os.path.exists(path):
+        return default
+    with open(path) as f:
+        spec = json.load(f).get("input", {}).get("reference")
+    return default if not spec else spec["frames"]
 
 
 class Recorder:
@@ -359,6 +372,9 @@ def main(argv=None):
     ap.add_argument("--no-live", action="store_true", help="no live table")
     ap.add_argument("--costs", choices=("central", "pessimistic"), default="central",
                     help="device-time cost set (docs/device_time.md)")
+    ap.add_argument("--tare", action="store_true",
+                    help="send REQ_TARE in the first swing after the hello with room for the "
+                         "force reference's frames (a model without a reference answers none)")
     args = ap.parse_args(argv)
     from rich.console import Console
     console = Console(stderr=True)
@@ -366,17 +382,24 @@ def main(argv=None):
         flash, notes = stage(tmp)
         for n in notes:
             console.print("[bold]model[/bold] " + n)
+        tare = reference_frames(flash) if args.tare else None
         if args.no_live or not console.is_terminal:
             result, rec, _ = run(args.firmware, args.seconds, args.stimulus, flash=flash,
-                                 costs=args.costs)
+                                 costs=args.costs, tare=tare)
         else:
             with Live(console) as live:
                 result, rec, _ = run(args.firmware, args.seconds, args.stimulus, live=live,
-                                     flash=flash, costs=args.costs)
+                                     flash=flash, costs=args.costs, tare=tare)
     if result.error:
         console.print(result.error)
     figures = score(result, rec)
     print(format_figures(figures, notes))
+    if rec.tare is not None:
+        t = rec.tare
+        print("tare                     %s" % ("no swing long enough" if t.sent_us is None else
+                                               "sent at %.3f s, in the swing %.3f-%.3f s"
+                                               % (t.sent_us / 1e6, t.swing[0] / 1e6,
+                                                  t.swing[1] / 1e6)))
     print("decoder                  %s" % rec.decoder.stats.as_dict())
     plot(figures, args.png)
     print("wrote %s" % os.path.relpath(args.png, os.getcwd()))
