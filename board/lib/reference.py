@@ -9,10 +9,14 @@ camera pose largely cancel (docs/model_contract.md, docs/training.md)::
     ref = Reference({"frames": 8, "offset": 128}, 45, 30)
     ref.apply(img)      # img: grayscale, already shrunk to 45x30; changed in place
 
-The first ``frames`` frames after boot are the reference: the paw must be unloaded then (the
-foot in the air; on the virtual walk the first steps start in swing). While they are being
-taken each frame is also used against the mean so far, so the model sees a zero difference and
-reports its unloaded output. After that every frame becomes, in place,
+The first ``frames`` frames after boot are the reference, and again the first ``frames`` after
+``restart()`` (a tare, REQ_TARE: the robot asks with the foot in the air, in swing; at boot the
+foot may be in stance). While they are being taken each frame is also used against the mean so
+far, so the model sees a near-zero difference and reports its unloaded output. A taking frame
+is whole-array work: the 16-bit sums in ulab (uint16 ``+=`` of the frame's view), the mean as
+C ``round()`` of the float ``sum / k`` written into ``lo``'s pixels, then the two saturated
+halves by image operations; about 0.9 ms on the board's cost model, where a per-pixel Python
+loop took 11 ms (docs/firmware.md "The tare"). After that every frame becomes, in place,
 
     clamp(pixel - reference + offset, 0, 255)
 
