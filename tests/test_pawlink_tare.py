@@ -112,3 +112,26 @@ def test_the_decoder_reads_the_reference_fields_when_they_follow_and_none_before
     w.close()
     rows = list(csv.DictReader(out.open()))
     assert [(r["reference"], r["tares"]) for r in rows] == [("", ""), ("unknown", "65535")]
+
+
+def test_the_monitor_shows_the_reference_once_the_status_has_it():
+    import io
+
+    from rich.console import Console
+
+    from tools.pawlink.clock import ClockMap
+    from tools.pawlink.decoder import Decoder
+    from tools.pawlink.monitor import MonitorState
+    from tools.pawlink.protocol import P
+
+    def view(frame):
+        dec, state = Decoder(), MonitorState()
+        for msg in dec.feed(frame):
+            state.update(msg)
+        out = io.StringIO()
+        Console(file=out, width=100).print(state.render(dec.stats, ClockMap()))
+        return out.getvalue()
+
+    assert "reference" not in view(_status())
+    assert "reference  taking  tares 3" in view(
+        _status(extra=struct.pack(P.STATUS_REF_FMT, P.REF_TAKING, 3)))

@@ -3,7 +3,8 @@
 The view shows the force vector, its magnitude and a sparkline of the last few seconds; the
 last terrain label with every class probability; the frame rate (device-reported and measured
 on the host); dropped frames, audio blocks and link messages; CRC errors and sequence gaps;
-free heap; faults; and the clock fit (offset, drift, jitter).
+free heap; faults; the force reference's state after a tare; and the clock fit (offset,
+drift, jitter).
 
 ``monitor(paw)`` runs it live. ``capture(paw, duration)`` renders one frame to a string after
 ``duration`` seconds, for tests and the README (``python -m tools.pawlink monitor PORT --once``).
@@ -99,6 +100,8 @@ class MonitorState:
         if s.get("fault_text"):
             faults += "  (%s)" % s["fault_text"]
         health.add_row("faults", Text(faults, style="red" if s.get("faults") else "green"))
+        if s.get("reference") is not None:      # from the first tare on (docs/protocol.md)
+            health.add_row("reference", "%s  tares %d" % (s["reference"], s["tares"]))
         if clock.ready:
             health.add_row("clock", "offset %.6f s  drift %+.1f ppm  jitter %.0f us"
                            % (clock.offset, clock.drift_ppm, clock.jitter_us))
