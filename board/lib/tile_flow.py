@@ -27,7 +27,9 @@ with ``l = ridge (sxx + syy) + 1e-6``: the same function as ``single`` of
   ``- sum g R``, and the 2x2 solves as 7 in-place operations on (2 rows, cols) arrays. Every
   value up to the solve is an integer below 2**24, so exact in float32; only the solve rounds.
   Per frame ulab allocates only the frame's three views (frombuffer, reshape, the tiled
-  region) and the 1-element arrays of the scalar operands (``buf *= 0.0``).
+  region). A buffer is cleared by ``buf -= buf`` (values are finite): no scalar operand,
+  which ulab would make a 1-element array, and on the unix port's stand-in ulab (``make
+  budget``) an in-place ``-=`` stays in place where ``*=`` falls back to a new array.
 
 Written for every supported ulab (5.1.1 2-D on 4.4, 6.7.3 / 6.12 on 4.6 / 5.0): 2-D arrays
 and views only, in-place ``+= -= *=`` (a float left operand with a uint8 right one), ``np.
@@ -94,12 +96,11 @@ class TileFlow:
         self._flat = self._acc.reshape((h * w,))
         a = self._acc
         self._c = a[m:m + hh, m:m + ww]                         # R over the region
-        self._grad = ((a[m:m + hh, m + 1:m + 1 + ww], a[m:m + hh, m - 1:m - 1 + ww]),
-                      (a[m + 1:m + 1 + hh, m:m + ww], a[m - 1:m - 1 + hh, m:m + ww]))
-        p = self._p = np.zeros((2 * hh, ww))    # gx * f over gy * f
-        self._top = p[0:hh, :]
-        self._bot = p[hh:2 * hh, :]
-        cs = self._cols = np.zeros((2 * hh, cols))      # sums over each tile's columns
+        # gx = R[x+1] - R[x-1], gy = R[y+1] - R[y-1] over the region: (plus, minus) views
+        self._gx = (a[m:m + hh, m + 1:m + 1 + ww], a[m:m + hh, m - 1:m - 1 + ww])
+        self._gy = (a[m + 1:m + 1 + hh, m:m + ww], a[m - 1:m - 1 + hh, m:m + ww])
+        p = self._p = np.zeros((hh, ww))        # one product at a time: g f, g^2, g R
+        cs = self._cols = np.zeros((hh, cols))  # sums over each tile's columns
         self._pcols = [p[:, k::tw] for k in range(tw)]
         self._crows = [cs[k::th, :] for k in range(th)]
         s = self._sums = np.zeros((2 * rows, cols))     # the tile sums: x rows, then y rows
@@ -121,8 +122,8 @@ class TileFlow:
         """Take R again over the next ``frames`` frames; the features are zero meanwhile."""
         self.taken = 0
         self.goal = self.frames
-        self._acc *= 0.0
-        self._out *= 0.0
+        self._acc -= self._acc
+        self._out -= self._out
 
     def ready(self):
         return self.taken >= self.goal
@@ -149,32 +150,28 @@ class TileFlow:
             self._prepare()
 
     def _prepare(self):
+        """R from the sums, then each tile's sums of gx^2, gy^2, gx gy (as ((gx + gy)^2 -
+        gx^2 - gy^2) / 2: exact integers), gx R, gy R, and the coefficients of the solve."""
         k = self.taken
         a = self._acc
         a += k // 2 - (k - 1) / 2       # 0.5 for even K, 0 for odd: never at a .5
         a *= 1.0 / k
         a += ROUND
         a -= ROUND                      # R = (sum + K // 2) // K, exact
-        s = self._sums
-        self._gradients()
         p = self._p
-        p *= p                          # gx^2 over gy^2
-        self._tile_sums()
-        sxx = self._stop + 0.0          # copies (small, once per reference)
-        syy = self._sbot + 0.0
-        self._gradients()
-        top = self._top
-        top *= self._bot                # gx gy
-        self._tile_sums()
-        sxy = self._stop + 0.0
-        self._gradients()
-        top *= self._c
-        bot = self._bot
-        bot *= self._c                  # gx R over gy R
-        self._tile_sums()
+        sxx = self._square(self._gx, None)
+        syy = self._square(self._gy, None)
+        sxy = self._square(self._gx, self._gy)
+        sxy -= sxx
+        sxy -= syy
+        sxy *= 0.5
         k0 = self._k0
-        k0 *= 0.0
-        k0 += s
+        self._gradient(self._gx)
+        p *= self._c
+        self._tile_sums(k0[0:self._rows, :])            # sum gx R
+        self._gradient(self._gy)
+        p *= self._c
+        self._tile_sums(k0[self._rows:2 * self._rows, :])   # sum gy R
         lam = (sxx + syy) * self.ridge + SMALL
         sxx += lam
         syy += lam
@@ -182,8 +179,8 @@ class TileFlow:
         det *= -0.5                     # so that -2 A^-1 = [[syy, -sxy], [-sxy, sxx]] / det
         rows = self._rows
         a1, a2 = self._a1, self._a2
-        a1 *= 0.0
-        a2 *= 0.0
+        a1 -= a1
+        a2 -= a2
         v = a1[0:rows, :]               # (views: an augmented subscript would assign)
         v += syy / det                  # -2 ixx
         v = a1[rows:2 * rows, :]
@@ -194,30 +191,37 @@ class TileFlow:
         v += sxy
         v = a2[rows:2 * rows, :]
         v += sxy
-        self._out *= 0.0                # the last reference frame's features are zero too
+        self._out -= self._out          # the last reference frame's features are zero too
 
-    def _gradients(self):
-        """gx over gy of R (the doubled central differences) into the work buffer."""
-        (xp, xm), (yp, ym) = self._grad
-        top = self._top
-        top *= 0.0
-        top += xp
-        top -= xm
-        bot = self._bot
-        bot *= 0.0
-        bot += yp
-        bot -= ym
+    def _square(self, g, h):
+        """A new (rows, cols) array of the tiles' sums of ``(g + h)^2`` (``h`` None: g^2)."""
+        p = self._p
+        self._gradient(g)
+        if h is not None:
+            p += h[0]
+            p -= h[1]
+        p *= p
+        out = self._stop + 0.0
+        self._tile_sums(out)
+        return out
 
-    def _tile_sums(self):
-        """The work buffer's tile sums into ``_sums``: each tile's columns, then its rows."""
+    def _gradient(self, g):
+        """The work buffer = the gradient ``g`` (its (plus, minus) views of R)."""
+        p = self._p
+        p -= p
+        p += g[0]
+        p -= g[1]
+
+    def _tile_sums(self, out):
+        """``out`` (rows, cols) = the work buffer's tile sums: each tile's columns, then its
+        rows, by adding strided views."""
         c = self._cols
-        c *= 0.0
+        c -= c
         for v in self._pcols:
             c += v
-        s = self._sums
-        s *= 0.0
+        out -= out
         for v in self._crows:
-            s += v
+            out += v
 
     # the features ----------------------------------------------------------------------
     def compute(self, buf):
@@ -242,23 +246,24 @@ class TileFlow:
         """``vector`` = the features of ``px`` (a 2-D uint8 (h, w) ndarray) against R."""
         y0, y1, x0, x1 = self._region
         f = px[y0:y1, x0:x1]
-        self._gradients()
-        v = self._top
-        v *= f
-        v = self._bot
-        v *= f                          # gx f over gy f
-        self._tile_sums()
+        p = self._p
+        self._gradient(self._gx)
+        p *= f
+        self._tile_sums(self._stop)     # sum gx f
+        self._gradient(self._gy)
+        p *= f
+        self._tile_sums(self._sbot)     # sum gy f
         self._solve()
 
     def _solve(self):
         s = self._sums
         s -= self._k0                   # sum g (f - R): bx over by
         out = self._out
-        out *= 0.0
+        out -= out
         out += s
         out *= self._a1                 # -2 ixx bx over -2 iyy by
         t = self._t
-        t *= 0.0
+        t -= t
         v = self._ttop
         v += self._sbot
         v = self._tbot
