@@ -30,17 +30,22 @@ PROFILES = ("4.4", "4.6", "5.0")
 CLASSES = ("impact", "collect", "status", "plain")     # an interval's class: first that ran
 
 
-def frame_costs(profile, seconds, costs="central", seed=11):
+def frame_costs(profile, seconds, costs="central", seed=11, models=None, marked=(),
+                setup=None):
     """(busy device us of each frame interval, its class, staging notes, frames dropped,
-    audio callbacks dropped)."""
+    audio callbacks dropped). ``models``: the folder whose sidecars ``emulate.stage`` takes
+    (default ``models/``); ``marked``: more classes, (name, module, class, method): an
+    interval in which that method ran is of that class (after ``impact``, before the rest);
+    ``setup(board)`` runs before ``main.py``."""
+    classes = CLASSES[:1] + tuple(m[0] for m in marked) + CLASSES[1:]
     with tempfile.TemporaryDirectory(prefix="paw-bench-") as tmp:
-        flash, notes = emulate.stage(tmp)
+        flash, notes = emulate.stage(tmp, models=models or emulate.MODELS)
         dev = runtime.Device(profile, stimulus=stimulus.parse("virtual:walk,seed=%d" % seed),
                              seconds=seconds, costs=costs)
         runtime.set_device(dev)
         board = boardlib.Board(flash, dev)
         board.sys.path.append(boardlib.MAIN_SYS_PATH)     # as board/main.py does
-        marks = {"impact": [], "status": [], "collect": []}
+        marks = {name: [] for name in classes[:-1]}
 
         def mark(kind, fn):
             def wrapped(*args, **kwargs):
@@ -53,6 +58,11 @@ def frame_costs(profile, seconds, costs="central", seed=11):
         status, idle = board.module("status"), board.module("idle")
         status.Status.report = mark("status", status.Status.report)
         idle.Idle.collect = mark("collect", idle.Idle.collect)
+        for name, module, cls, method in marked:
+            c = getattr(board.module(module), cls)
+            setattr(c, method, mark(name, getattr(c, method)))
+        if setup is not None:
+            setup(board)
         frames = []
         hook = dev.on_frame
 
@@ -69,7 +79,7 @@ def frame_costs(profile, seconds, costs="central", seed=11):
     idle = np.array([f[1] for f in frames])
     busy = np.diff(t) - np.diff(idle)
     kind = np.array(["plain"] * len(busy), dtype=object)
-    for name in reversed(CLASSES[:-1]):         # the first class in CLASSES wins
+    for name in reversed(classes[:-1]):         # the first class in classes wins
         if marks[name]:
             k = np.searchsorted(t, np.array(marks[name], dtype=np.float64)) - 1
             k = k[(k >= 0) & (k < len(busy))]

@@ -64,8 +64,11 @@ asarray = array
 
 def frombuffer(buf, dtype=float, count=-1, offset=0):
     size = _SIZE[dtype]
-    n = (len(buf) - offset) // size if count < 0 else count
-    if count < 0 and (len(buf) - offset) % size:
+    nbytes = len(buf)
+    if nbytes and not isinstance(buf, (bytes, bytearray)):   # array.array: len() is items
+        nbytes *= len(bytes(memoryview(buf)[0:1]))
+    n = (nbytes - offset) // size if count < 0 else count
+    if count < 0 and (nbytes - offset) % size:
         raise ValueError("buffer size must be a multiple of element size")
     if dtype in (uint8, bool) and offset == 0 and isinstance(buf, (bytearray, memoryview)):
         data = buf

@@ -1,0 +1,95 @@
+"""A tile-flow force model through the whole firmware under the emulator, on every profile: the
+virtual walk with ``tests/data/tile_flow_force.tflite`` (96-64-64-3, fixed weights; written by
+``tests/data/make_tile_flow_model.py``) under a tile-flow sidecar. Each frame's features
+(what the model got) must equal ``tools/train/tile_flow.single`` (numpy) on the frame the
+firmware resized, against the integer mean of the first K frames, and each force the model's
+output (TFLM on the host) scaled by ``output.scaling``; a tare in mid-walk makes the next K
+frames the reference (features zero meanwhile)."""
+import hashlib
+import os
+
+import numpy as np
+import pytest
+
+from tools.benchmarks import firmware as bench
+from tools.benchmarks import tile_flow as tfb
+from tools.tflm_reference import TFLM
+from tools.train import tile_flow as numpy_flow
+
+PROFILES = ("4.4", "4.6", "5.0")
+K = 8
+TARE_AT = 40            # the estimate call at which the host-side hook sends the tare
+
+
+def run(profile, seconds=2.6):
+    """Per estimate call: (60x40 frame as the firmware resized it, the model's input vector,
+    the force sent, reference_ready after the call)."""
+    calls = []
+
+    def setup(board):
+        est = board.module("tile_flow").TileFlowEstimator
+        estimate = est.estimate
+
+        def wrapped(self, img):
+            if len(calls) == TARE_AT:
+                assert self.tare() is True
+                assert self.reference_ready() is False
+            out = estimate(self, img)
+            frame = np.frombuffer(bytes(img.bytearray()), np.uint8)
+            calls.append((frame.reshape(40, 60).copy(), np.array(self.flow.vector.tolist()),
+                          list(out), self.reference_ready()))
+            return out
+        est.estimate = wrapped
+
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="paw-tf-run-") as tmp:
+        models = tfb.stage_models(os.path.join(tmp, "models"), frames=K)
+        busy, kind, notes, dropped, audio = bench.frame_costs(profile, seconds, models=models,
+                                                              setup=setup)
+    assert dropped == 0 and audio == 0
+    assert any("force: trained model" in n for n in notes), notes
+    return calls
+
+
+@pytest.fixture(scope="module")
+def tflm():
+    with open(tfb.FIXTURE, "rb") as f:
+        return TFLM(f.read())
+
+
+def test_the_fixture_is_the_committed_model():
+    with open(tfb.FIXTURE, "rb") as f:
+        data = f.read()
+    # written by tests/data/make_tile_flow_model.py (its --check regenerates and compares)
+    assert hashlib.sha256(data).hexdigest() == (
+        "9cd436a565cbfca10483ae280a28b612e4a2fbc37338858357640bc46023ea69")
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_the_firmware_feeds_the_model_the_numpy_features_and_sends_its_forces(profile, tflm):
+    calls = run(profile)
+    assert len(calls) > TARE_AT + K + 10
+    frames = np.array([c[0] for c in calls])
+    vectors = np.array([c[1] for c in calls])
+    forces = np.array([c[2] for c in calls])
+    ready = [c[3] for c in calls]
+    # boot: the first K frames are the reference, their features zero
+    assert ready[:K] == [False] * (K - 1) + [True]
+    assert not np.any(vectors[:K])
+    # the tare: the next K frames are the reference again, zero meanwhile
+    assert ready[TARE_AT:TARE_AT + K] == [False] * (K - 1) + [True]
+    assert not np.any(vectors[TARE_AT:TARE_AT + K])
+    assert all(ready[K:TARE_AT]) and all(ready[TARE_AT + K:])
+    for first, last in ((0, TARE_AT), (TARE_AT, len(calls))):
+        mean = ((frames[first:first + K].astype(np.int64).sum(axis=0) + K // 2) // K)
+        prep = numpy_flow.prepare(mean.astype(np.uint8), tiles=(6, 8), margin=2)
+        want = np.array([numpy_flow.features(*numpy_flow.single(f, prep))
+                         for f in frames[first + K:last]])
+        assert np.max(np.abs(want)) > 0.05          # the walk's loads move the dots
+        np.testing.assert_allclose(vectors[first + K:last], want, rtol=1e-4, atol=1e-5)
+    # the forces: the model's outputs on what it got, scaled as output.scaling says
+    side = tfb.sidecar(b"")["output"]["scaling"]
+    lo, hi = np.array(side["min"]), np.array(side["max"])
+    y = tflm.predict(vectors.astype(np.float32))
+    np.testing.assert_allclose(forces, y * (hi - lo) + lo, rtol=1e-5, atol=1e-4)
+    assert np.ptp(forces[TARE_AT + K:], axis=0).max() > 0.1     # the forces follow the walk
