@@ -77,7 +77,7 @@ def test_a_restart_while_taking_starts_again():
 @pytest.mark.parametrize("profile", ["4.4", "5.0"])
 def test_a_taking_frame_fits_the_frame_with_room(profile):
     """Device time of one taking frame of the 45x30 reference (K = 8), central costs: the old
-    per-pixel loop took 11,201 / 11,295 us on 4.4 / 5.0; whole-array operations 909 / 953."""
+    per-pixel loop took 11,201 / 11,295 us on 4.4 / 5.0; whole-array operations 882 / 921."""
     dev = runtime.Device(profile)
     runtime.set_device(dev)
     board = boardlib.board(BOARD, dev)
@@ -92,7 +92,7 @@ def test_a_taking_frame_fits_the_frame_with_room(profile):
             ref.apply(img)
             spent.append(dev.now_us() - t0)
     taking, taken = spent[:8], spent[8:]
-    assert max(taking) < 1200, taking          # 909 / 953 us measured at 580f5a4
+    assert max(taking) < 1200, taking          # 882 / 921 us
     assert max(taken) < 100, taken              # two image operations
 
 

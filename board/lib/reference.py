@@ -50,6 +50,7 @@ class Reference:
         self._lo = np.frombuffer(self.lo.bytearray(), dtype=np.uint8)
         self._hi = np.frombuffer(self.hi.bytearray(), dtype=np.uint8)
         self._sum = None        # 16-bit sums while a reference is being taken, else None
+        self._mean = None       # their float quotient (made once per reference, not per frame)
         self.taken = 0
         self.restart()
 
@@ -61,9 +62,11 @@ class Reference:
         they are taken each one is used against the mean so far, as at boot. The old reference
         stays in use until the first of them arrives."""
         if self._sum is None:
-            self._sum = np.zeros(self.width * self.height, dtype=np.uint16)
+            n = self.width * self.height
+            self._sum = np.zeros(n, dtype=np.uint16)
+            self._mean = np.zeros(n, dtype=np.float)
         else:
-            self._sum[:] = 0    # a tare while one is being taken: start again
+            self._sum -= self._sum      # a tare while one is being taken: start again
         self.taken = 0
 
     def apply(self, img):
@@ -87,11 +90,16 @@ class Reference:
         k = self.taken
         # the mean: C round() of the float32 s / k (ndarray_copy_view_convert_type), which is
         # (s + k // 2) // k exactly: a tie is q + 1/2, exact in float32; any other quotient is
-        # 1/128 or more from one, far beyond float32's error at 255
-        self._lo[:] = s / k
+        # 1/128 or more from one, far beyond float32's error at 255. The quotient in place in
+        # its own buffer: the assignment's uint8 copy is the frame's one allocation of pixels
+        m = self._mean
+        m -= m                  # -= and += in place on every port (the unix port's
+        m += s                  # stand-ins make a new array for *= and /=)
+        m /= k
+        self._lo[:] = m
         self._hi[:] = self.offset
         self.hi.sub(self.lo)            # hi = max(offset - mean, 0), saturating
         self.lo.add(self.hi)            # lo = max(mean, offset) (at most 255)
         self._lo -= self.offset         # lo = max(mean - offset, 0), in place, uint8
         if k >= self.frames:
-            self._sum = None
+            self._sum = self._mean = None
