@@ -169,6 +169,11 @@ class ndarray:
             src = value._d
             if value.size != dst.size:
                 raise ValueError("could not broadcast input array")
+            if value.dtype == float and self.dtype != float:    # C round(), as ulab converts
+                for k, j in zip(dst._offsets(), value._offsets()):
+                    v = src[j]
+                    d[k] = int(v + 0.5) if v >= 0 else -int(0.5 - v)
+                return
             for k, j in zip(dst._offsets(), value._offsets()):
                 d[k] = src[j]
         else:
