@@ -166,3 +166,31 @@ def test_a_tare_without_a_reference_changes_nothing():
     assert est.tare() is False
     assert est.reference is None and est.reference_ready() is None
     assert round(est.estimate(_frame(90))[0]) == 90
+
+
+
+MP_TAKE = """
+import json, image
+from ulab import numpy as np
+import reference
+ref = reference.Reference({"frames": 3, "offset": 128}, 45, 30)
+ready = []
+for k in range(7):
+    if k == 3:
+        ref.restart()
+    ref.apply(image.Image(45, 30, image.GRAYSCALE))
+    ready.append(ref.ready())
+u = np.zeros(4, dtype=np.uint8)
+u[:] = np.array([0.5, 1.49, 2.5, 254.5])
+print(json.dumps({"ready": ready, "round": [u[i] for i in range(4)]}))
+"""
+
+
+def test_the_real_interpreter_takes_and_retakes_the_reference(tmp_path):
+    """board/lib/reference.py runs on the MicroPython unix port with the budget's stand-ins
+    (their image operations keep no pixels, so only the flow and ulab's conversion of the
+    float quotient into uint8, C round(), are checked here; the pixels: the emulator, above)."""
+    from tests.helpers import run_board_micropython
+    got = run_board_micropython(tmp_path, MP_TAKE, heap="1M")
+    assert got["ready"] == [False, False, True, False, False, True, True]
+    assert got["round"] == [1, 1, 3, 255]
