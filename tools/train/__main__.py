@@ -6,6 +6,9 @@ Subcommands::
     force / terrain                                    the same for one task only
     grid --data DIR --reports reports [--quick]        (make grid) full searches with their cost
     calibrate --model models/force.tflite --data NEW --frames 300 --out DIR   per-unit fine-tune
+    tile-flow --models DIR [--units 0-19,28-99,116-119 --frames 400 --trajectory-frames 2400]
+                                                       the tile-flow force model: train on
+                                                       rendered units, export, measure
     walk --models DIR --units 0,20,21 [--seconds 10]    firmware under the emulator on several
                                                         virtual paws
     calibration-table --metrics M.json [--before B.json] --out reports/calibration.md
@@ -95,6 +98,8 @@ def _args(argv):
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--firmware", default="4.4")
     w.add_argument("--json", help="also write the figures to this file")
+    from tools.train import tile_flow_cli
+    tile_flow_cli.add_parser(sub)
     t = sub.add_parser("calibration-table",
                        help="the virtual paw against the paper (reports/calibration.md)")
     t.add_argument("--metrics", required=True,
@@ -110,6 +115,8 @@ def _args(argv):
     c.add_argument("--out", help="folder for the calibrated force.tflite + force.json "
                                  "(default: DATA/calibrated)")
     c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--replay", help="a tile-flow model's replay frames (default: "
+                                    "force_replay.npz next to --model)")
     e = sub.add_parser("export", help="re-export a trained Keras model (build/train/<task>.keras)")
     e.add_argument("--task", choices=("force", "terrain"), required=True)
     e.add_argument("--data", default="data/virtual")
@@ -313,7 +320,16 @@ def run_calibrate(a):
         raise CliError("--frames %d: %s has %d frames; calibration needs 20..%d (the rest, after "
                        "a gap of 20, is the held-out test)"
                        % (a.frames, a.data, len(ds), max(20, len(ds) - 40)))
-    paths, figures = pipeline.calibrate_unit(a.model, ds, a.data, a.frames, a.out, a.seed)
+    with open(os.path.splitext(a.model)[0] + ".json") as f:
+        kind = (json.load(f).get("input") or {}).get("kind", "pixels")
+    if kind == "tile_flow":
+        from tools.train import tile_flow_cli
+        try:
+            paths, figures = tile_flow_cli.calibrate(a, ds)
+        except ValueError as e:
+            raise CliError(str(e))
+    else:
+        paths, figures = pipeline.calibrate_unit(a.model, ds, a.data, a.frames, a.out, a.seed)
     n_test = figures["zero_shot"]["n"]
     print("held-out frames of this paw: %d (after the %d calibration frames)" % (n_test, a.frames))
     for name, label in (("zero_shot", "before"), ("fine_tuned", "after")):
@@ -362,6 +378,14 @@ def run_walk(a):
             json.dump(rows, f, indent=2)
 
 
+def run_tile_flow(a):
+    from tools.train import tile_flow_cli
+    try:
+        tile_flow_cli.run(a)
+    except ValueError as e:
+        raise CliError(str(e))
+
+
 def run_export(a):
     from tools.train import pipeline
     ds = pipeline.load(a.data)
@@ -376,7 +400,8 @@ def main(argv=None):
     from tools.train.export import ExportCheckError
     run = {"all": run_train, "force": run_train, "terrain": run_train, "grid": run_grid,
            "calibrate": run_calibrate, "export": run_export,
-           "calibration-table": run_calibration_table, "walk": run_walk}[a.cmd]
+           "calibration-table": run_calibration_table, "walk": run_walk,
+           "tile-flow": run_tile_flow}[a.cmd]
     return run_command(lambda: run(a), [
         (DatasetError, 2, "error: bad dataset: %s"),
         (CliError, 2, "error: %s"),
