@@ -9,6 +9,7 @@ import struct
 import subprocess
 import sys
 import threading
+import zlib
 import time
 from pathlib import Path
 
@@ -135,3 +136,38 @@ def test_the_monitor_shows_the_reference_once_the_status_has_it():
     assert "reference" not in view(_status())
     assert "reference  taking  tares 3" in view(
         _status(extra=struct.pack(P.STATUS_REF_FMT, P.REF_TAKING, 3)))
+
+
+# docs/protocol.md's status with the reference fields, laid out by hand: the golden STATUS of
+# tests/test_protocol_golden.py with reference 2 (ready) and tares 7 after its fault text
+STATUS_REF_BODY = bytes.fromhex(
+    "01 04 03 00"           # version 1, type status, seq 3
+    " 40 5d c6 00"          # t_us 13,000,000
+    " 40 00"                # length 41 + 20 + 3
+    " 00 00 2c 42"          # fps 43.0
+    " f4 01 00 00 03 00 00 00 90 01 00 00 01 00 00 00"
+    " 02 00 00 00 00 00 01 00 00 00 00 00"
+    " 48 00 00 00 00 00 00 00"
+    " 14 61 75 64 69 6f 3a 20 31 20 62 6c 6f 63 6b 73 20 6c 6f 73 74"   # "audio: 1 blocks lost"
+    " 02 07 00")            # reference ready, tares 7
+STATUS_REF = b"\xa5\x5a" + STATUS_REF_BODY + struct.pack("<I", zlib.crc32(STATUS_REF_BODY))
+
+
+@pytest.mark.parametrize("profile", ["4.4", "5.0"])
+def test_the_board_link_writes_the_golden_status_with_the_reference_fields(profile):
+    from host_emulator import boardlib, runtime
+    from tests.test_protocol_golden import BytePort
+    from tools.pawlink.decoder import decode_bytes
+    from tools.pawlink.protocol import BOARD_DIR
+    port = BytePort()
+    link = boardlib.load("link", flash=BOARD_DIR, device=runtime.Device(profile))
+    lk = link.Link(port)
+    lk._ticks = lk._low = 0
+    lk._seq = 3
+    lk.status(13000000, fps=43.0, frames=500, frames_dropped=3, audio_blocks=400,
+              audio_dropped=1, impacts=2, heap_free=65536, loop_errors=0, faults=0x48,
+              fault_text="audio: 1 blocks lost", reference=2, tares=7)
+    assert bytes(port.out) == STATUS_REF
+    (msg,), stats = decode_bytes(STATUS_REF)
+    assert (msg.reference, msg.tares, msg.fault_text, msg.frames) == (
+        "ready", 7, "audio: 1 blocks lost", 500)

@@ -245,7 +245,7 @@ def _frame(mtype, payload, seq=0, t_us=0):
 
 
 # docs/protocol.md "Robustness rules": lengths each type can have (min, max)
-LENGTHS = {0x01: (4, 4096), 0x02: (12, 12), 0x03: (6, 6 + 4 * 255), 0x04: (41, 41 + 255),
+LENGTHS = {0x01: (4, 4096), 0x02: (12, 12), 0x03: (6, 6 + 4 * 255), 0x04: (41, 41 + 255 + 3),
            0x05: (13, 12 + 4080), 0x06: (15, 14 + 4080), 0x10: (1, 1)}
 
 
@@ -286,9 +286,9 @@ def test_the_decoder_keeps_the_last_hello_and_names_the_last_malformed_frame():
 
 
 def test_request_codes_and_default_labels_are_the_specs():
-    assert (P.REQ_HELLO, P.REQ_STATUS, P.REQ_AUDIO_CLIP) == (1, 2, 4)
-    assert REQUEST_NAMES == {1: "hello", 2: "status", 4: "audio_clip"}
-    for code in (1, 4):
+    assert (P.REQ_HELLO, P.REQ_STATUS, P.REQ_AUDIO_CLIP, P.REQ_TARE) == (1, 2, 4, 5)
+    assert REQUEST_NAMES == {1: "hello", 2: "status", 4: "audio_clip", 5: "tare"}
+    for code in (1, 4, 5):
         frame = _frame(0x10, bytes([code]), seq=0x0102)
         assert 0x03 not in frame
         assert _link("4.4", BytePort(frame)).poll_request() == code
