@@ -102,6 +102,12 @@ def _protocol(m):
     text = "%s frames, %s clips, split %s" % (d.get("frames", "?"), d.get("clips", "?"),
                                                "as published (random)" if split == "paper"
                                                else "by time blocks")
+    inp = f.get("table_i_inputs") or {}
+    if inp.get("inputs") == "published":
+        text += ("; Table I on the published input path (the camera's nearest 45x30, JPEG "
+                 "quality %s, %s to each structure's size%s)"
+                 % (inp.get("quality") or "none", inp.get("method", "bicubic"),
+                    ", #8 as well" if inp.get("chosen") else ""))
     t = m.get("terrain") or {}
     if t.get("protocol") == "paper":
         text += ("; Table II under the published notebook's protocol, CV means over %d "

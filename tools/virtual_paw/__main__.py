@@ -26,9 +26,14 @@ def main(argv=None):
                    help="acoustic preset (paper: microphone.CALIBRATED, the spread and recording "
                         "patches fitted to the paper's Table II; not with --spread / --patches / "
                         "--patch-octaves; docs/calibration.md)")
-    d.add_argument("--camera", choices=("default", "paper"), default=None,
+    d.add_argument("--camera", choices=("default", "paper", "paper-rig"), default=None,
                    help="camera preset (default: the shipped paw's; paper: the sensor gain "
-                        "calibrated against the paper's force figures, docs/calibration.md)")
+                        "calibrated against the paper's force figures; paper-rig: the same "
+                        "with the labels of --rig paper, docs/calibration.md)")
+    d.add_argument("--rig", choices=("default", "paper"), default=None,
+                   help="labels as a rig records them (default: the true force; paper: the "
+                        "published rig's per-frame pose error, a yaw error fitted to the paper's "
+                        "force figures, tools/virtual_paw/rig.py, docs/calibration.md)")
     d.add_argument("--force", action="store_true",
                    help="replace a dataset already in --out (it is refused otherwise)")
     p = sub.add_parser("preview", help="write the contact sheet and terrain spectrograms")
@@ -55,7 +60,7 @@ def main(argv=None):
             n, m = generate(args.out, args.frames, args.clips_per_class, args.unit, args.seed,
                             force=args.force, spread=args.spread, patches=args.patches,
                             patch_octaves=args.patch_octaves, camera=args.camera,
-                            acoustics=args.acoustics)
+                            acoustics=args.acoustics, rig=args.rig)
             print("wrote %d frames and %d clips to %s" % (n, m, args.out))
         else:
             from tools.virtual_paw.preview import preview

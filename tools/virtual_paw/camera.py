@@ -15,8 +15,9 @@ Image formation, for one unit (:class:`tools.virtual_paw.unit.Unit`):
    normal deviates at a random offset (one slice per frame, so a frame stays well under 1 ms).
    ``G`` is the sensor's analog gain relative to unity (fewer electrons per DN at the same
    mean level, so G times the shot-noise variance): 1 for the default paw; the ``paper``
-   preset (:data:`PRESETS`, ``make calibration``) sets the gain fitted to the paper's force
-   figures (docs/calibration.md).
+   preset (:data:`PRESETS`) sets the gain fitted to the paper's force figures with true labels,
+   ``paper-rig`` the gain fitted with the published rig's labels (``--rig paper``,
+   ``make calibration``; docs/calibration.md).
 7. Quantisation to uint8 with clipping (over-exposure saturates at 255).
 
 Without ``rng`` a frame has no noise and unit exposure: ``render(0, 0, 0)`` is the rest pattern.
@@ -36,8 +37,11 @@ R_MIN, R_STEP = 1.0, 0.125      # dot radius bank (px)
 # np.clip where numpy keeps it elsewhere)
 _clip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", None) or np.clip
 # named camera settings: "default" is the shipped paw's (make data, the walk), "paper" the one
-# calibrated against the published force figures (make calibration, docs/calibration.md)
-PRESETS = {"default": {"noise_gain": 1.0}, "paper": {"noise_gain": 3.0}}
+# calibrated against the published force figures with true labels, "paper-rig" the one
+# calibrated with them together with the published rig's labels (tools/virtual_paw/rig.py,
+# make calibration; docs/calibration.md)
+PRESETS = {"default": {"noise_gain": 1.0}, "paper": {"noise_gain": 3.0},
+           "paper-rig": {"noise_gain": 2.0}}
 
 
 class Camera:

@@ -11,7 +11,7 @@ import numpy as np
 from tqdm import tqdm
 
 from tools.dataset import TERRAINS, DatasetWriter
-from tools.virtual_paw import microphone
+from tools.virtual_paw import microphone, rig as rig_mod
 from tools.virtual_paw.camera import Camera
 from tools.virtual_paw.gait import dataset_poses
 from tools.virtual_paw.seeding import Streams
@@ -24,13 +24,15 @@ REFERENCE_FRAMES = 8            # what the firmware averages at boot (tools/trai
 
 def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS, unit=0, seed=0,
              progress=True, force=False, spread=None, patches=None, patch_octaves=None,
-             camera=None, acoustics=None):
+             camera=None, acoustics=None, rig=None):
     """Write the dataset to directory ``out``; returns the number of (frames, clips) written.
     ``out`` must be new or empty; ``force`` replaces a dataset there (``DatasetError`` else).
     ``camera``: a preset of :data:`tools.virtual_paw.camera.PRESETS` (default: the shipped
     paw's). ``acoustics``: "paper" takes ``spread``, ``patches`` and ``patch_octaves`` from
     :data:`tools.virtual_paw.microphone.CALIBRATED` (those three must then be None); None or
-    "default" the module's defaults."""
+    "default" the module's defaults. ``rig``: a preset of
+    :data:`tools.virtual_paw.rig.PRESETS`, the labels as that rig records them (default: the
+    true force); the frames are rendered from the true force either way."""
     if acoustics not in (None, "default", "paper"):
         raise ValueError("acoustics preset %r: not one of default, paper" % (acoustics,))
     if acoustics == "paper":
@@ -38,6 +40,9 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
             raise ValueError("acoustics 'paper' sets spread, patches and patch octaves itself")
         spread, patches, patch_octaves = microphone.CALIBRATED
     preset = camera or "default"
+    rig = rig or "default"
+    if rig not in rig_mod.PRESETS:
+        raise ValueError("rig preset %r: not one of %s" % (rig, ", ".join(rig_mod.PRESETS)))
     camera = Camera(unit, preset=preset)
     extra = {"unit_seed": int(unit), "seed": int(seed), "source": "virtual_paw",
              "provenance": {"generator": "tools.virtual_paw",
@@ -54,14 +59,17 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
         extra["provenance"]["acoustics"] = "paper"
     if preset != "default":     # (absent for the default camera: its manifest is as before)
         extra["provenance"]["camera"] = {"preset": preset, "noise_gain": camera.noise_gain}
+    if rig != "default":        # (absent for the default rig: its manifest is as before)
+        extra["provenance"]["rig"] = dict(rig_mod.PRESETS[rig], preset=rig)
     t_us, poses = dataset_poses(frames, seed)
+    labels = rig_mod.measured(poses, seed, rig)
     with DatasetWriter(out, extra, force=force) as writer:
         bar = tqdm(total=len(t_us) + clips_per_class * len(TERRAINS), desc="virtual paw dataset",
                    unit="item", disable=not progress)
         streams = Streams((int(seed), 1))      # default_rng([seed, 1, i]), cheaply
         for i in range(len(t_us)):
             img = camera.render(*poses[i], rng=streams.at(i))
-            writer.add_frame(int(t_us[i]), img, *poses[i])
+            writer.add_frame(int(t_us[i]), img, *labels[i])
             bar.update()
         for k in range(clips_per_class):
             for c, terrain in enumerate(TERRAINS):
