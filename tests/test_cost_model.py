@@ -310,7 +310,7 @@ def test_every_run_time_call_of_the_firmware_is_measured_at_its_shape(profile):
     rows = firmware_calls.coverage(profile)
     files = {site.split(":")[0] for site, *_ in rows}
     # the walk reached an impact's terrain step and the detector, the window its MFCC
-    assert {"terrain.py", "detector.py", "mfcc.py"} <= files, files
+    assert {"terrain.py", "detector.py", "mfcc.py", "tile_flow.py"} <= files, files
     missing = ["%s (%s, %d units, in %s) has no instrument case: add one to "
                "tools/armsim/cases.FW_CASES and measure it (python -m tools.armsim.add_kinds "
                "--cases firmware)" % (site, kind, units, function)

@@ -109,10 +109,14 @@ class TileFlow:
         self._k0 = np.zeros((2 * rows, cols))   # sum g R
         self._a1 = np.zeros((2 * rows, cols))   # -2 ixx over -2 iyy
         self._a2 = np.zeros((2 * rows, cols))   # -2 ixy over -2 ixy
+        q = np.zeros((4 * rows, cols))          # the reference's sxx, syy, sxy, det
+        self._q = [q[i * rows:(i + 1) * rows, :] for i in range(4)]
+        self._k0v = (self._k0[0:rows, :], self._k0[rows:2 * rows, :])
+        self._av = (self._a1[0:rows, :], self._a1[rows:2 * rows, :],
+                    self._a2[0:rows, :], self._a2[rows:2 * rows, :])
         t = self._t = np.zeros((2 * rows, cols))
         self._ttop = t[0:rows, :]
         self._tbot = t[rows:2 * rows, :]
-        self._rows = rows
         self.taken = 0
         self.goal = self.frames
         self.restart()
@@ -151,7 +155,8 @@ class TileFlow:
 
     def _prepare(self):
         """R from the sums, then each tile's sums of gx^2, gy^2, gx gy (as ((gx + gy)^2 -
-        gx^2 - gy^2) / 2: exact integers), gx R, gy R, and the coefficients of the solve."""
+        gx^2 - gy^2) / 2: exact integers), gx R, gy R, and the coefficients of the solve; in
+        place, in buffers made once."""
         k = self.taken
         a = self._acc
         a += k // 2 - (k - 1) / 2       # 0.5 for even K, 0 for odd: never at a .5
@@ -159,51 +164,62 @@ class TileFlow:
         a += ROUND
         a -= ROUND                      # R = (sum + K // 2) // K, exact
         p = self._p
-        sxx = self._square(self._gx, None)
-        syy = self._square(self._gy, None)
-        sxy = self._square(self._gx, self._gy)
+        sxx, syy, sxy, d = self._q
+        self._square(self._gx, None, sxx)
+        self._square(self._gy, None, syy)
+        self._square(self._gx, self._gy, sxy)
         sxy -= sxx
         sxy -= syy
         sxy *= 0.5
-        k0 = self._k0
+        k0x, k0y = self._k0v
         self._gradient(self._gx)
         p *= self._c
-        self._tile_sums(k0[0:self._rows, :])            # sum gx R
+        self._tile_sums(k0x)            # sum gx R
         self._gradient(self._gy)
         p *= self._c
-        self._tile_sums(k0[self._rows:2 * self._rows, :])   # sum gy R
-        lam = (sxx + syy) * self.ridge + SMALL
-        sxx += lam
-        syy += lam
-        det = sxx * syy - sxy * sxy
-        det *= -0.5                     # so that -2 A^-1 = [[syy, -sxy], [-sxy, sxx]] / det
-        rows = self._rows
-        a1, a2 = self._a1, self._a2
-        a1 -= a1
-        a2 -= a2
-        v = a1[0:rows, :]               # (views: an augmented subscript would assign)
-        v += syy / det                  # -2 ixx
-        v = a1[rows:2 * rows, :]
-        v += sxx / det                  # -2 iyy
-        sxy /= det
-        sxy *= -1.0                     # -2 ixy
-        v = a2[0:rows, :]
-        v += sxy
-        v = a2[rows:2 * rows, :]
-        v += sxy
+        self._tile_sums(k0y)            # sum gy R
+        self._coefficients()
         self._out -= self._out          # the last reference frame's features are zero too
 
-    def _square(self, g, h):
-        """A new (rows, cols) array of the tiles' sums of ``(g + h)^2`` (``h`` None: g^2)."""
+    def _coefficients(self):
+        """``-2 A^-1`` of each tile's ridged normal matrix A = [[sxx + l, sxy], [sxy, syy +
+        l]], l = ridge (sxx + syy) + 1e-6, into ``_a1`` (-2 ixx over -2 iyy) and ``_a2``
+        (-2 ixy twice): ``-2 A^-1 = [[syy + l, -sxy], [-sxy, sxx + l]] / d``, ``d = -det / 2``."""
+        sxx, syy, sxy, d = self._q
+        t = self._ttop
+        d -= d
+        d += sxx
+        d += syy
+        d *= self.ridge
+        d += SMALL                      # l
+        sxx += d
+        syy += d
+        d -= d
+        d += sxx
+        d *= syy
+        t -= t
+        t += sxy
+        t *= sxy
+        d -= t                          # det
+        d *= -0.5
+        xx, yy, xy, yx = self._av
+        for v, src in ((xx, syy), (yy, sxx), (xy, sxy)):
+            v -= v
+            v += src
+            v /= d
+        xy *= -1.0
+        yx -= yx
+        yx += xy
+
+    def _square(self, g, h, out):
+        """``out`` = the tiles' sums of ``(g + h)^2`` (``h`` None: g^2)."""
         p = self._p
         self._gradient(g)
         if h is not None:
             p += h[0]
             p -= h[1]
         p *= p
-        out = self._stop + 0.0
         self._tile_sums(out)
-        return out
 
     def _gradient(self, g):
         """The work buffer = the gradient ``g`` (its (plus, minus) views of R)."""

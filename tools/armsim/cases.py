@@ -187,6 +187,10 @@ FFT_CASES = [c for n in FFT_SIZES for c in (
 _SPEC = "re = np.linspace(0, 1, 512); a = re[1:256]; b = re[511:256:-1]"
 _COLS = _SPEC + "; P = np.zeros((255, 4)); q = P[:, 1]"
 _RING = "s = np.zeros(1000, dtype=np.int16); o = np.zeros(1000, dtype=np.int16)"
+_TF = ("a = np.zeros((40, 60)); p = np.zeros((36, 56)); u = np.zeros((40, 60), dtype=np.uint8); "
+       "f = u[2:38, 2:58]; g = a[2:38, 3:59]; c = np.zeros((36, 8)); v = p[:, 3::7]; "
+       "s = np.zeros((12, 8)); t = np.zeros((12, 8)); w = c[2::6, :]; o = s[0:6, :]; "
+       "q = np.zeros((6, 8)); x = np.zeros(2400); b = np.zeros(2400, dtype=np.uint8)")
 FW_CASES = [
     ("fw_imul_scalar_16", 16, "s = np.linspace(0, 1, 16)", "s *= 0.17"),
     ("fw_dot_16_16", 16, "g = np.linspace(0, 1, 16); v = np.linspace(1, 2, 16)",
@@ -250,6 +254,22 @@ FW_CASES = [
     ("fw_flatten_1x3", 16, "o = np.zeros((1, 3))", "r = o.flatten()"),
     ("fw_flatten_1x6", 16, "o = np.zeros((1, 6))", "r = o.flatten()"),
     ("fw_array_nd_13", 16, "v = np.linspace(0, 1, 13)", "x = np.array(v)"),
+] + [   # the tile-flow force input (board/lib/tile_flow.py, lk60: 60x40, 6x8 tiles of 6x7,
+    # margin 2): per frame the (36, 56) work buffer against strided views of R and the frame,
+    # the tile sums over (36, 8) / (6, 8) strided views, the (12, 8) solve; per reference the
+    # sums of a frame, R's rounding and the (6, 8) coefficients
+    ("fw_tf_imul_u8_view_36x56", 16, _TF, "p *= f"),
+    ("fw_tf_iadd_view_36x56", 16, _TF, "p += g"),
+    ("fw_tf_isub_self_36x56", 16, _TF, "p -= p"),
+    ("fw_tf_iadd_cols_36x8", 16, _TF, "c += v"),
+    ("fw_tf_iadd_rows_6x8", 16, _TF, "o += w"),
+    ("fw_tf_imul_12x8", 16, _TF, "s *= t"),
+    ("fw_tf_iadd_u8_2400", 16, _TF, "x += b"),
+    ("fw_tf_iadd_scalar_40x60", 16, _TF, "a += 0.5"),
+    ("fw_tf_imul_scalar_6x8", 16, _TF, "q *= 0.5"),
+    ("fw_tf_div_6x8", 16, _TF, "r = q / o"),
+] + [   # the solve's coefficients in place (tile_flow._coefficients)
+    ("fw_tf_idiv_6x8", 16, _TF + "; d = np.linspace(1, 2, 48).reshape((6, 8))", "o /= d"),
 ]
 
 CASES = LINE_CASES + ULAB_CASES + ALLOC_CASES + INTBUFFER_CASES + FFT_CASES + FW_CASES

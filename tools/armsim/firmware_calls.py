@@ -4,7 +4,8 @@
         [--coverage]
 
 Runs the walk of ``tools/benchmarks/firmware.py``'s ``frame_costs`` (the plain, impact and
-status frames) and the MFCC window of ``tests/test_fw_mfcc.py``'s harness with
+status frames; ``--coverage`` also the walk with a tile-flow force model) and the MFCC window
+of ``tests/test_fw_mfcc.py``'s harness with
 ``runtime.CostModel.ulab`` / ``.fft`` wrapped: each charge is recorded with its kind, units,
 the board source line that made it and the device microseconds charged. Prints, per (site,
 kind, units), calls and their share of the device time (``docs/device_time.md``, "The
@@ -77,6 +78,16 @@ def walk(profile, seconds, costs):
     return rec, len(busy)
 
 
+def tile_flow_walk(profile, seconds, costs):
+    """The walk with a tile-flow force model (``tools/benchmarks/tile_flow.py``: the fixture
+    model under a tile-flow sidecar), its reference retaken every 43 frames as REQ_TARE does:
+    the estimator's frames, its reference frames and the reference's completion."""
+    from tools.benchmarks import tile_flow
+    with Recorder() as rec:
+        busy, _, _, _, _ = tile_flow.frame_costs(profile, seconds, costs, tare_every=43)
+    return rec, len(busy)
+
+
 def window(profile, costs):
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
     from tests.test_fw_mfcc import window_device_ms
@@ -88,7 +99,7 @@ def window(profile, costs):
 # Board functions that run before the first frame (tables and buffers made once): their calls
 # are on no deadline path, so their shapes need no instrument row of their own.
 BOOT_FUNCTIONS = frozenset(("<module>", "__init__", "mel_blocks", "_band", "hann",
-                            "dct_matrix"))
+                            "dct_matrix", "vector_input"))     # (backend: the model's input)
 # Calls whose units the data decide, not the code (the detector's chunks past the refractory
 # time, 1..16): covered by measured cases of the kind at or below and at or above the call's
 # units. (The audio ring's copy across its wrap was one, 1..999 samples a side, until it went
@@ -112,8 +123,9 @@ def measured_shapes(profile):
 
 
 def coverage(profile, seconds=3.0):
-    """The firmware's run-time ulab calls (a walk of ``seconds`` device-s and an MFCC window;
-    not those of ``BOOT_FUNCTIONS``) with the instrument cases that measure each: a list of
+    """The firmware's run-time ulab calls (a walk of ``seconds`` device-s with the shipped
+    models, the same walk with a tile-flow force model, and an MFCC window; not those of
+    ``BOOT_FUNCTIONS``) with the instrument cases that measure each: a list of
     ``(site, function, kind, units, calls, cases)``, ``cases`` empty when none does. A call is
     covered by a case charged as the same kind, units and calls; one of ``DATA_SIZED`` by
     cases of its kind and calls on both sides of its units."""
@@ -122,7 +134,8 @@ def coverage(profile, seconds=3.0):
     for (kind, units, calls), names in shapes.items():
         sizes[(kind, calls)].extend((units, n) for n in names)
     out, seen = [], set()
-    for rec in (walk(profile, seconds, "central")[0], window(profile, "central")[0]):
+    for rec in (walk(profile, seconds, "central")[0], window(profile, "central")[0],
+                tile_flow_walk(profile, seconds, "central")[0]):
         for (site, kind, units, calls) in rec.rows:
             function = rec.functions[site]
             if function in BOOT_FUNCTIONS or site == "?" or (site, kind, units) in seen:

@@ -129,7 +129,12 @@ AT_CASES = {"math": [("fw_log10_20x4", 80)],
             "reduce": [("fw_sum_axis1_20x4", 80), ("ulab_max_16", 16), ("ulab_min_16", 16),
                        ("fw_max_16", 16), ("fw_min_16", 16)],
             "concatenate": [("fw_concatenate_13x4", 80)],
-            "inplace": [("fw_isub_self_255x4", 1020), ("fw_isub_13", 13), ("fw_idiv_13", 13)],
+            # the tile-flow input's calls with a uint8 operand (board/lib/tile_flow.py: the
+            # frame into the (36, 56) work buffer, a frame into the reference's sums): a
+            # float-from-uint8 element costs ~15 % more than the kind's fit
+            "inplace": [("fw_isub_self_255x4", 1020), ("fw_isub_13", 13), ("fw_idiv_13", 13),
+                        ("fw_tf_imul_u8_view_36x56", 2016), ("fw_tf_iadd_u8_2400", 2400)],
+            "binary": [("fw_tf_div_6x8", 48)],      # the tile-flow solve's (6, 8) divisions
             "dot": [("fw_dot_3x13_rows", 156), ("fw_dot_13x20_20", 260), ("fw_dot_view_1", 1)],
             "copy": [("fw_array_nd_13", 13)]}
 CHECKS = {      # case -> [(kind, units), ...] the emulator charges for it besides its line

@@ -35,9 +35,9 @@ def frame_costs(profile, seconds, costs="central", seed=11, models=None, marked=
     """(busy device us of each frame interval, its class, staging notes, frames dropped,
     audio callbacks dropped). ``models``: the folder whose sidecars ``emulate.stage`` takes
     (default ``models/``); ``marked``: more classes, (name, module, class, method): an
-    interval in which that method ran is of that class (after ``impact``, before the rest);
+    interval in which that method ran is of that class (after the others, before ``plain``);
     ``setup(board)`` runs before ``main.py``."""
-    classes = CLASSES[:1] + tuple(m[0] for m in marked) + CLASSES[1:]
+    classes = CLASSES[:-1] + tuple(m[0] for m in marked) + CLASSES[-1:]
     with tempfile.TemporaryDirectory(prefix="paw-bench-") as tmp:
         flash, notes = emulate.stage(tmp, models=models or emulate.MODELS)
         dev = runtime.Device(profile, stimulus=stimulus.parse("virtual:walk,seed=%d" % seed),

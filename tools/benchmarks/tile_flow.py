@@ -6,8 +6,8 @@ Runs the whole firmware on the virtual walk (``tools/benchmarks/firmware.py`` ``
 with the force model of ``tests/data/tile_flow_force.tflite`` (the lk60 MLP's shape, 96-64-64-3,
 fixed weights) under a tile-flow sidecar (``sidecar()``: 60x40 area, 6x8 tiles, margin 2, ridge
 1e-3, reference of 8 frames) and the shipped terrain model, and classes each frame interval:
-``impact``, ``prepare`` (the last reference frame: R and its tile sums), ``taking`` (a
-reference frame: one in-place sum), ``collect``, ``status``, ``plain``. The reference is
+``impact``, ``collect``, ``status``, then ``prepare`` (the last reference frame: R and its
+tile sums), ``taking`` (a reference frame: one in-place sum), ``plain``. The reference is
 retaken every ``--tare-every`` frames (``TileFlowEstimator.tare``, as REQ_TARE does), so a
 walk of some seconds has taking frames to measure. Prints mean / max device ms per class, for
 the central and pessimistic cost sets (estimates of the cost model, not board measurements).
