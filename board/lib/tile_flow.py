@@ -19,17 +19,22 @@ with ``l = ridge (sxx + syy) + 1e-6``: the same function as ``single`` of
   ``- 2**23``, which rounds to the integer in float32 arithmetic. The offset keeps the value a
   margin of ``1 / (2K)`` from every rounding boundary, so it is ``floor((sum + K//2) / K)``
   exactly. While R is being taken the features are zero (the model's unloaded output).
-- From R, once: the tiles' sums of gx^2, gy^2, gx gy, gx R and gy R, the inverted, ridged
-  normal matrices (as ``-2 A^-1`` in two (2 rows, cols) coefficient arrays).
-- Per frame: ``gx f`` and ``gy f`` into one float buffer (two in-place products with the
-  frame's view; the gradients are taken again from R, 3 in-place operations each, not kept),
-  the tile sums by accumulating strided views (the tile columns, then the tile rows),
-  ``- sum g R``, and the 2x2 solves as 7 in-place operations on (2 rows, cols) arrays. Every
-  value up to the solve is an integer below 2**24, so exact in float32; only the solve rounds.
-  Per frame ulab allocates only the frame's three views (frombuffer, reshape, the tiled
-  region). A buffer is cleared by ``buf -= buf`` (values are finite): no scalar operand,
-  which ulab would make a 1-element array, and on the unix port's stand-in ulab (``make
-  budget``) an in-place ``-=`` stays in place where ``*=`` falls back to a new array.
+- From R, once (in place, in buffers made once): the tiles' sums of gx^2, gy^2, gx gy (as
+  ``((gx + gy)^2 - gx^2 - gy^2) / 2``), gx R and gy R, and the inverted, ridged normal
+  matrices as ``-2 A^-1`` in two (2 rows, cols) coefficient arrays.
+- Per frame, x then y, in one float buffer of the tiled region (36x56 for lk60): the
+  gradient taken again from R (3 in-place operations; not kept, which saves 16 kB), times
+  the frame's view (in place), the tile sums by accumulating strided views (the tile
+  columns, then the tile rows); then ``- sum g R`` and the 2x2 solves as in-place operations
+  on (2 rows, cols) arrays, straight into the model's input. Every value up to the solve is
+  an integer below 2**24, so exact in float32; only the solve rounds (against numpy's
+  float64: within 1e-4 relative, ``tests/test_fw_tile_flow.py``).
+- Buffers: R / the sums (h w floats), the work buffer, the column sums, seven (2 rows, cols)
+  arrays and their views: 23.6 kB with the model's input on 4.4 (emulator heap model). Per
+  frame ulab allocates only the frame's three views (frombuffer, reshape, the tiled region:
+  144 B; on ``ml`` also the outputs), a taking frame and the reference's completion one
+  view (and the completion's few scalar operands, each a 1-element array in ulab). A buffer
+  is cleared by ``buf -= buf`` (values are finite): no scalar operand.
 
 Written for every supported ulab (5.1.1 2-D on 4.4, 6.7.3 / 6.12 on 4.6 / 5.0): 2-D arrays
 and views only, in-place ``+= -= *=`` (a float left operand with a uint8 right one), ``np.
