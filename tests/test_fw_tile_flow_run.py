@@ -93,3 +93,25 @@ def test_the_firmware_feeds_the_model_the_numpy_features_and_sends_its_forces(pr
     y = tflm.predict(vectors.astype(np.float32))
     np.testing.assert_allclose(forces, y * (hi - lo) + lo, rtol=1e-5, atol=1e-4)
     assert np.ptp(forces[TARE_AT + K:], axis=0).max() > 0.1     # the forces follow the walk
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_req_tare_retakes_the_tile_flow_reference_and_the_status_says_so(profile, tmp_path):
+    """REQ_TARE from the host through the firmware (app -> status.tare -> the estimator's
+    tare): the answer says "taking", later statuses "ready", no loop error."""
+    from tools import emulate
+    from tools.pawlink.protocol import P, request_frame
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    emulate.stage(str(flash), models=tfb.stage_models(str(tmp_path / "models"), frames=K))
+    t_tare = 1_500_000
+    result, rec, _ = emulate.run(profile, seconds=2.6, flash=str(flash),
+                                 rx=[(t_tare, request_frame(P.REQ_TARE, 0)[0])])
+    assert result.error is None
+    status = rec.of("status")
+    answer = [m for m in status if m.t_device_us >= t_tare][0]
+    assert answer.reference == "taking" and answer.tares == 1
+    later = [m for m in status if m.t_device_us > t_tare + (K + 2) * 1e6 / 43]
+    assert later and all(m.reference == "ready" and m.tares == 1 for m in later)
+    assert status[-1].loop_errors == 0 and status[-1].faults == 0
+    assert result.summary["frames_dropped"] == 0
