@@ -65,6 +65,19 @@ def test_the_fixture_is_the_committed_model():
         "9cd436a565cbfca10483ae280a28b612e4a2fbc37338858357640bc46023ea69")
 
 
+TRAIN_PY = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                        ".venv-train", "bin", "python")
+
+
+@pytest.mark.skipif(not os.path.exists(TRAIN_PY), reason="no .venv-train (TensorFlow)")
+def test_the_fixture_is_what_its_script_writes():
+    import subprocess
+    script = os.path.join(os.path.dirname(tfb.FIXTURE), "make_tile_flow_model.py")
+    out = subprocess.run([TRAIN_PY, script, "--check"], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr[-2000:]
+
+
 @pytest.mark.parametrize("profile", PROFILES)
 def test_the_firmware_feeds_the_model_the_numpy_features_and_sends_its_forces(profile, tflm):
     calls = run(profile)
