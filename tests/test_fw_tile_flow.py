@@ -11,6 +11,7 @@ import pytest
 
 from host_emulator import boardlib, runtime
 from tools.train import tile_flow as numpy_flow
+from tests.test_fw_sidecar_fields import _DROP, _set
 from tools.virtual_paw.camera import Camera
 
 BOARD = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "board")
@@ -152,7 +153,6 @@ FORCE = {
                "scaling": {"min": [-66.0, -92.0, 2.0], "max": [75.0, 80.0, 133.0]}},
     "provenance": {},
 }
-_DROP = object()
 
 
 @pytest.fixture(scope="module")
@@ -163,14 +163,7 @@ def side():
 def _check(side, edits):
     c = copy.deepcopy(FORCE)
     for path, value in edits:
-        d = c
-        keys = path.split(".")
-        for key in keys[:-1]:
-            d = d[key]
-        if value is _DROP:
-            del d[keys[-1]]
-        else:
-            d[keys[-1]] = value
+        _set(c, path, value)
     try:
         side.check(c, "force", "force.json")
     except side.SidecarError as e:
