@@ -265,8 +265,8 @@ class TileFlow:
 
     def features(self, px):
         """``vector`` = the features of ``px`` (a 2-D uint8 (h, w) ndarray) against R."""
-        y0, y1, x0, x1 = self._region
-        f = px[y0:y1, x0:x1]
+        r = self._region                # (few locals: the call state stays off the heap)
+        f = px[r[0]:r[1], r[2]:r[3]]
         p = self._p
         self._gradient(self._gx)
         p *= f
