@@ -70,8 +70,7 @@ def test_reference_is_the_rounded_integer_mean():
 def test_the_firmwares_displacement_is_the_host_experiments_on_its_reference():
     """board/lib/tile_flow.py (on the emulated ulab, reference taken from K frames as the
     board takes it) against tools/train/tile_flow.py on R = (sum + K // 2) // K."""
-    if tfd.backend() != "board":
-        pytest.skip("board/lib/tile_flow.py not in this tree")
+    assert tfd.backend() == "board"
     imgs, _, _, refs = tfd.render(7, 600, 7, "paper", tfd.kept(600, 20))
     small, small_refs = tfd.shrink(imgs), tfd.shrink(refs)
     got = tfd.features(small, small_refs)

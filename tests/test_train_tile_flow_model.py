@@ -80,8 +80,7 @@ def test_train_export_and_calibrate_end_to_end(tmp_path, capsys):
     assert m["n_train"] > 60 and set(m["unseen"]) == {"20"}
     assert m["summary"]["x_control_zero_100"] == pytest.approx(
         m["unseen"]["20"]["zero_100"] / m["control"]["0"]["zero_100"])
-    if tfd.backend() == "board":
-        assert m["export"]["firmware_path"] < 1e-3
+    assert m["feature_code"] == "board" and m["export"]["firmware_path"] < 1e-3
     assert os.path.exists(models / "force_replay.npz")
     paw = str(tmp_path / "unit20")
     generate(paw, frames=300, clips_per_class=0, unit=20, seed=20, progress=False,
