@@ -67,8 +67,8 @@ grid: $(TVENV)/.installed
 # issue 14: the virtual paw against the paper (published protocol: random frame split, Table II
 # as the published notebook takes it over 5 random splits; the calibrated acoustics, CALAUDIO:
 # docs/calibration.md), table in reports/calibration.md; the training run itself goes to
-# build/calibration (shipped models untouched). A dataset made with other acoustics or another
-# camera is replaced.
+# build/calibration (shipped models untouched). A dataset made with other acoustics, another
+# camera or another rig is replaced (tools/virtual_paw/provenance.py).
 .PHONY: calibration calibration-table calibrate-paw calibration-terrain
 CALIB     := build/calibration
 PAW       ?=
@@ -77,16 +77,30 @@ CALDATA   ?= data/virtual-calibrated
 # the acoustics of tools/virtual_paw/microphone.py CALIBRATED (spread, recording patches)
 CALAUDIO  := --acoustics paper
 CALSPLITS := --terrain-splits 5
-# the force half: the sensor gain fitted to the paper's force figures, and the published
+# the force half: the sensor gain fitted to the paper's force figures (camera paper-rig: fitted
+# with the rig's labels below; paper: the one fitted with true labels), and the published
 # notebook's training recipe (Table I's other structures capped at 300 of its 1,000 epochs)
-CALCAMERA := --camera paper
-CALRECIPE := --recipe paper --table1-epochs 300
+CALCAM    ?= paper-rig
+CALRECIPE := --recipe paper
+T1EPOCHS  := 300
+# the labels as the published rig records them (its per-frame pose error: a yaw error, fitted;
+# tools/virtual_paw/rig.py); CALRIG=default: the true force
+CALRIG    ?= paper
+# Table I's input path: published = the published pipeline's (the camera's nearest 45x30, JPEG
+# quality 95, bicubic to each structure's size: tools/train/published_inputs.py), trained by
+# tools/train/table_i_inputs.py after the run; firmware = each size resized nearest from the
+# frame, inside the run (as before 17 December)
+TABLE1    ?= published
 calibration: $(TVENV)/.installed
-	test -d $(CALDATA) && grep -q '"acoustics": "paper"' $(CALDATA)/manifest.json \
-		&& grep -q '"preset": "paper"' $(CALDATA)/manifest.json \
-		|| $(VPY) -m tools.virtual_paw dataset --out $(CALDATA) $(CALAUDIO) $(CALCAMERA) --force
+	$(VPY) -m tools.virtual_paw.provenance $(CALDATA) acoustics=paper camera=$(CALCAM) \
+		rig=$(CALRIG) \
+		|| $(VPY) -m tools.virtual_paw dataset --out $(CALDATA) $(CALAUDIO) --camera $(CALCAM) \
+		--rig $(CALRIG) --force
 	$(TPY) -m tools.train all --data $(CALDATA) --split paper $(CALRECIPE) --other-unit-frames 0 \
+		--table1-epochs $(if $(filter published,$(TABLE1)),0,$(T1EPOCHS)) \
 		--no-int8 $(CALSPLITS) --models $(CALIB)/models --reports $(CALIB)/reports
+	$(if $(filter published,$(TABLE1)),$(TPY) -m tools.train.table_i_inputs --data $(CALDATA) \
+		--metrics $(CALIB)/reports/metrics.json --inputs published --epochs $(T1EPOCHS),)
 	$(MAKE) calibration-table
 
 # the Table II half alone (a few minutes): the same clips (their random streams are the clips'

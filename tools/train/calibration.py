@@ -107,7 +107,8 @@ def _protocol(m):
         text += ("; Table I on the published input path (the camera's nearest 45x30, JPEG "
                  "quality %s, %s to each structure's size%s)"
                  % (inp.get("quality") or "none", inp.get("method", "bicubic"),
-                    ", #8 as well" if inp.get("chosen") else ""))
+                    ", #8 as well" if inp.get("chosen")
+                    else "; #8's own rows on the firmware's input path"))
     t = m.get("terrain") or {}
     if t.get("protocol") == "paper":
         text += ("; Table II under the published notebook's protocol, CV means over %d "
