@@ -63,10 +63,11 @@ def test_fine_tuning_with_replay_keeps_or_improves_validation(net):
     assert after < before
 
 
-def test_train_export_and_calibrate_end_to_end(tmp_path, capsys):
+def test_train_export_and_calibrate_end_to_end(tmp_path, capsys, monkeypatch):
     """tile-flow on 2 units x 150 frames writes the model, its sidecar (read by the firmware's
     sidecar reader) and the replay frames; calibrate fine-tunes it on a dataset of unit 20."""
     from tools.virtual_paw.generate import generate
+    monkeypatch.setattr(tfd, "CACHE", str(tmp_path / "features"))
     models, reports = tmp_path / "models", tmp_path / "reports"
     assert main(["tile-flow", "--models", str(models), "--reports", str(reports),
                  "--units", "0-1", "--frames", "150", "--trajectory-frames", "300",
