@@ -58,8 +58,20 @@ budget: $(VENV)/.installed
 data: $(VENV)/.installed
 	$(VPY) -m tools.virtual_paw dataset --out $(DATA)
 
+# the shipped models: the terrain network and the pixel force network (models/pixels, a model
+# for one paw: the lowest error on its own unit) from DATA, then the tile-flow force network
+# (models/force.*: transfers between paws; 96 virtual units, tools/train/tile_flow_run.py)
 train: $(TVENV)/.installed
-	$(TPY) -m tools.train all --data $(DATA) --generate --models models --reports reports
+	$(TPY) -m tools.train all --data $(DATA) --generate --models build/train/models --reports reports
+	mkdir -p models/pixels
+	cp build/train/models/terrain.json build/train/models/terrain.tflite models/
+	cp build/train/models/force.json build/train/models/force.tflite models/pixels/
+	$(MAKE) train-tile-flow
+
+# the tile-flow force model alone (6-10 min): models/force.* + force_replay.npz,
+# reports/tile_flow.md
+train-tile-flow: $(TVENV)/.installed
+	$(TPY) -m tools.train tile-flow --models models --reports reports
 
 grid: $(TVENV)/.installed
 	$(TPY) -m tools.train grid --data $(DATA) --generate --reports reports

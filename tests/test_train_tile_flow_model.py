@@ -77,7 +77,7 @@ def test_train_export_and_calibrate_end_to_end(tmp_path, capsys, monkeypatch):
     assert "unseen 20" in out and "control 0" in out and "after 100 frames (b)" in out
     side = json.loads((models / "force.json").read_text())
     assert side["input"] == tfd.spec() and side["task"] == "force"
-    m = json.loads((reports / "metrics.json").read_text())
+    m = json.loads((reports / "tile_flow.json").read_text())
     assert m["n_train"] > 60 and set(m["unseen"]) == {"20"}
     assert m["summary"]["x_control_zero_100"] == pytest.approx(
         m["unseen"]["20"]["zero_100"] / m["control"]["0"]["zero_100"])

@@ -60,7 +60,7 @@ def run(a):
     m = tile_flow_run.run(a)
     print(tile_flow_run.render(m), end="")
     tile_flow_data.log("wrote %s/force.tflite, force.json, force_replay.npz and "
-                       "%s/metrics.json (%.0f s)" % (a.models, a.reports, m["seconds"]["total"]))
+                       "%s/tile_flow.json (%.0f s)" % (a.models, a.reports, m["seconds"]["total"]))
 
 
 def calibrate(a, ds):

@@ -19,7 +19,8 @@ Measured, force-magnitude MAE in N (``metrics.force_errors``):
 Writes ``force.tflite`` (float32, checked in TFLM against Keras and, when the firmware has the
 tile-flow estimator, through it under the emulator), ``force.json`` (``input.kind
 "tile_flow"``) and ``force_replay.npz`` (training frames for ``calibrate``'s replay, with the
-standardisation) into ``--models``; ``metrics.json`` and ``tile_flow.md`` into ``--reports``.
+standardisation) into ``--models``; ``tile_flow.json`` (the figures) and ``tile_flow.md``
+into ``--reports``.
 """
 import json
 import os
@@ -190,7 +191,7 @@ def run(a):
     seconds["total"] = time.time() - t0
     metrics["seconds"] = seconds
     os.makedirs(a.reports, exist_ok=True)
-    with open(os.path.join(a.reports, "metrics.json"), "w") as f:
+    with open(os.path.join(a.reports, "tile_flow.json"), "w") as f:
         json.dump(metrics, f, indent=1, default=_jsonable)
     with open(os.path.join(a.reports, "tile_flow.md"), "w") as f:
         f.write(render(metrics))
