@@ -234,7 +234,7 @@ def unit_table(f):
 
 
 def force_section(f):
-    lines = ["## Force", "",
+    lines = ["## Force, pixel model (`models/pixels/`)", "",
              "Model: %s (%s parameters, %s MACs), trained %d epochs (early stopping), labels "
              "min-max normalised per axis. %s"
              % (f["structure"], "{:,}".format(f["params"]), "{:,}".format(f["macs"]), f["epochs"],
@@ -329,6 +329,24 @@ def terrain_section(t):
             "![size vs accuracy](terrain_size_accuracy.png)", ""]
 
 
+def tile_flow_section(reports_dir):
+    """The shipped force model's section: ``tile_flow.md`` of ``python -m tools.train tile-flow``
+    (``make train`` writes it beside this report), its title made a section; none without it."""
+    path = os.path.join(reports_dir, "tile_flow.md")
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        body = f.read().split("\n")
+    title = body[0].lstrip("# ").strip()
+    return (["## Force, shipped model: tile flow", "",
+             "`models/force.*` is the tile-flow network (`input.kind` \"tile_flow\"), trained "
+             "across 96 virtual units; the next section's pixel network is `models/pixels/` "
+             "(the lowest error on the paw it was trained on, nonsense on another). From "
+             "`%s`:" % title.replace("Tile-flow force model (", "").rstrip(")"), ""]
+            + [line.replace("# ", "### ", 1) if line.startswith("# ") else line
+               for line in body[1:]] + [""])
+
+
 def write(summary, reports_dir):
     """Write ``training.md`` and ``metrics.json`` under ``reports_dir``; returns the md path."""
     os.makedirs(reports_dir, exist_ok=True)
@@ -349,6 +367,7 @@ def write(summary, reports_dir):
         lines += ["Reproducibility: compared with the previous run's `metrics.json`: %s "
                   "(tolerance: force MAE +-%.2f N per axis, terrain test accuracy +-%.2f)."
                   % (r["verdict"], r["tol_n"], r["tol_acc"]), ""]
+    lines += tile_flow_section(reports_dir)
     if "force" in summary:
         lines += force_section(summary["force"])
     if "terrain" in summary:
