@@ -4,8 +4,11 @@ hosts get the status they know), a tare without a reference harmless and visible
 without its force message, and the virtual walk's host sending the tare inside a swing: the K
 frames the firmware takes as its reference are all unloaded by the stimulus's truth.
 
-The force model is the shipped one (models/force.tflite) under a sidecar with
-``input.reference``: its outputs are no measure here, only which frames it is fed."""
+Each test stages its force model explicitly (``_models``): ``"tile_flow"`` is the shipped one
+(models/force.*, input.kind "tile_flow", a reference of K = 8 frames), ``"pixels"`` the pixel
+model (models/pixels/force.*, no reference of its own), given ``input.reference`` when the test
+needs a pixel model with one. The models' outputs are no measure here, only which frames the
+reference takes."""
 import json
 import re
 import shutil
@@ -21,37 +24,52 @@ REPO = Path(__file__).resolve().parents[1]
 FRAME_US = 1e6 / 43
 K = 8
 
-# the firmware itself says which frames it takes into the reference (the camera's frame time)
+# the firmware itself says which frames it takes into the reference (the camera's frame time):
+# the pixel estimator's Reference._take, the tile-flow estimator's TileFlow.take
 LOGGED = """import sys
 sys.path.append("lib")
 import app
 a = app.App()
-ref = a.force.reference
-take = ref._take
+ref = getattr(a.force, "reference", None) or a.force.flow
+name = "_take" if hasattr(ref, "_take") else "take"
+take = getattr(ref, name)
 def logged(img):
     print("REF %d" % a.camera.last_frame)
     take(img)
-ref._take = logged
+setattr(ref, name, logged)
 a.run()
 """
 
+SHIPPED = "tile_flow"           # models/force.*: the shipped force model has a reference
+MODEL_DIRS = {"tile_flow": REPO / "models", "pixels": REPO / "models" / "pixels"}
+# a force model with a reference of K frames: the shipped one, and the pixel model given one
+WITH_REFERENCE = [("tile_flow", None), ("pixels", True)]
 
-def _models(tmp, reference=True):
-    """A models folder: the shipped force model, with ``input.reference`` when asked."""
+
+def _models(tmp, kind=SHIPPED, reference=None):
+    """A models folder with one force model: ``kind`` "tile_flow" (the shipped models/force.*)
+    or "pixels" (models/pixels/force.*); ``reference`` True gives the pixel model
+    ``input.reference`` of K frames, None keeps the sidecar as it is."""
+    src = MODEL_DIRS[kind]
     out = tmp / "models"
     out.mkdir()
-    side = json.loads((REPO / "models" / "force.json").read_text())
+    side = json.loads((src / "force.json").read_text())
+    assert side["input"].get("kind", "pixels") == kind, (src, side["input"].get("kind"))
     if reference:
+        assert kind == "pixels", "only the pixel model takes a reference from the test"
         side["input"]["reference"] = {"frames": K, "offset": 128}
     (out / "force.json").write_text(json.dumps(side))
-    shutil.copy(REPO / "models" / side["model"], out / side["model"])
+    shutil.copy(src / side["model"], out / side["model"])
     return str(out)
 
 
-def _flash(tmp, reference=True, logged=False, config=None):
+def _flash(tmp, kind=SHIPPED, reference=None, logged=False, config=None):
     flash = tmp / "flash"
     flash.mkdir()
-    emulate.stage(str(flash), config=config, models=_models(tmp, reference))
+    models = _models(tmp, kind, reference)
+    spec = json.loads((Path(models) / "force.json").read_text())["input"].get("reference")
+    assert (spec or {}).get("frames", K) == K, spec     # the tests count K frames
+    emulate.stage(str(flash), config=config, models=models)
     if logged:
         (flash / "main.py").write_text(LOGGED)
     return str(flash)
@@ -61,16 +79,18 @@ def _tare_at(t_us):
     return [(t_us, request_frame(P.REQ_TARE, 0)[0])]
 
 
-pytestmark = pytest.mark.skipif(not (REPO / "models" / "force.tflite").exists(),
-                                reason="no shipped models/force.tflite")
+pytestmark = pytest.mark.skipif(
+    not all((d / "force.tflite").exists() for d in MODEL_DIRS.values()),
+    reason="no models/force.tflite (tile-flow) or models/pixels/force.tflite")
 
 
 def _ref_frames(out):
     return [int(t) for t in re.findall(r"^REF (\d+)", out, re.M)]
 
 
-def test_a_tare_retakes_the_reference_and_the_status_says_so(tmp_path, capsys):
-    flash = _flash(tmp_path, logged=True)
+@pytest.mark.parametrize("kind, reference", WITH_REFERENCE)
+def test_a_tare_retakes_the_reference_and_the_status_says_so(tmp_path, capsys, kind, reference):
+    flash = _flash(tmp_path, kind, reference, logged=True)
     result, rec, _ = emulate.run("4.4", seconds=3.2, flash=flash, rx=_tare_at(1_500_000))
     assert result.error is None
     taken = _ref_frames(capsys.readouterr().out)
@@ -116,10 +136,10 @@ def test_before_any_tare_the_status_is_the_old_layout_byte_for_byte(tmp_path):
     assert new and all(n == P.STATUS_SIZE + 1 + k + P.STATUS_REF_SIZE for n, k in new)
 
 
-@pytest.mark.parametrize("reference, config", [(False, None),
-                                               (True, {"tasks": {"force": False}})])
-def test_a_tare_without_a_reference_is_harmless_and_answered_none(tmp_path, reference, config):
-    flash = _flash(tmp_path, reference=reference, config=config)
+@pytest.mark.parametrize("kind, config", [("pixels", None),        # a model without a reference
+                                          ("tile_flow", {"tasks": {"force": False}})])  # none
+def test_a_tare_without_a_reference_is_harmless_and_answered_none(tmp_path, kind, config):
+    flash = _flash(tmp_path, kind, config=config)
     base, rec0, _ = emulate.run("4.4", seconds=2.2, flash=flash)
     result, rec, _ = emulate.run("4.4", seconds=2.2, flash=flash, rx=_tare_at(1_200_000))
     assert result.error is None
@@ -132,9 +152,10 @@ def test_a_tare_without_a_reference_is_harmless_and_answered_none(tmp_path, refe
             == [(m.t_device_us, m.fx, m.fy, m.fz) for m in rec0.of("force")])
 
 
-def test_the_walk_host_tares_in_a_swing_and_the_reference_frames_are_unloaded(tmp_path,
-                                                                                capsys):
-    flash = _flash(tmp_path, logged=True)
+@pytest.mark.parametrize("kind, reference", WITH_REFERENCE)
+def test_the_walk_host_tares_in_a_swing_and_the_reference_frames_are_unloaded(tmp_path, capsys,
+                                                                                kind, reference):
+    flash = _flash(tmp_path, kind, reference, logged=True)
     result, rec, _ = emulate.run("4.4", seconds=3.0, flash=flash, tare=K,
                                  stimulus="virtual:walk,unit=0,seed=0")
     assert result.error is None

@@ -1,6 +1,7 @@
 """pawlink's tare against the real firmware: board/main.py under the emulator on its pty (paced
-to the wall clock), with the shipped force model under a sidecar with ``input.reference``
-(tests/test_fw_tare_app.py) or without one. ``Paw.tare()`` gets the answer status (``taking``,
+to the wall clock), with the shipped force model (the tile-flow one, which has a reference of
+8 frames) or the pixel model without a reference (models/pixels; tests/test_fw_tare_app.py
+stages both). ``Paw.tare()`` gets the answer status (``taking``,
 one more tare) and then ``ready``; ``pawlink tare PORT`` prints the answer, and says in one
 line (exit 2) that a paw whose force model has no reference has nothing to tare."""
 import csv
@@ -15,13 +16,14 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_fw_tare_app import _flash
+from tests.test_fw_tare_app import MODEL_DIRS, _flash
 from tools import pawlink
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
-pytestmark = pytest.mark.skipif(not (ROOT / "models" / "force.tflite").exists(),
-                                reason="no shipped models/force.tflite")
+pytestmark = pytest.mark.skipif(
+    not all((d / "force.tflite").exists() for d in MODEL_DIRS.values()),
+    reason="no models/force.tflite (tile-flow) or models/pixels/force.tflite")
 
 
 def _start(flash, seconds):
@@ -50,7 +52,7 @@ def _cli(pty, seconds=15):
 
 
 def test_the_client_tares_and_sees_the_reference_retaken(tmp_path):
-    pty, proc = _start(_flash(tmp_path), 60)
+    pty, proc = _start(_flash(tmp_path, "tile_flow"), 60)       # the shipped model
     try:
         paw = pawlink.open(pty, hello_timeout=30, reconnect=False)
         seen, sent = [], False
@@ -76,7 +78,7 @@ def test_the_client_tares_and_sees_the_reference_retaken(tmp_path):
 
 
 def test_the_cli_says_a_paw_without_a_reference_has_nothing_to_tare(tmp_path):
-    pty, proc = _start(_flash(tmp_path, reference=False), 40)
+    pty, proc = _start(_flash(tmp_path, "pixels"), 40)      # the pixel model: no reference
     try:
         out = _cli(pty)
     finally:
