@@ -13,23 +13,31 @@ from host_emulator.openmv import image
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BOARD = os.path.join(ROOT, "board")
 MODELS = os.path.join(ROOT, "models")
+PIXELS = os.path.join(MODELS, "pixels")     # the pixel force model (45x30 image input)
 
 
-def _flash(tmp_path, profile):
-    """A flash with the firmware's lib and the shipped models; backend and sidecar on it."""
+def _flash(tmp_path, profile, pixels=False):
+    """A flash with the firmware's lib and the shipped models (``pixels``: the force model of
+    models/pixels instead of the shipped tile-flow one); backend and sidecar on it."""
     os.symlink(os.path.join(BOARD, "lib"), tmp_path / "lib")
-    shutil.copytree(MODELS, tmp_path / "models", ignore=shutil.ignore_patterns("reference"))
+    shutil.copytree(MODELS, tmp_path / "models",
+                    ignore=shutil.ignore_patterns("reference", "pixels"))
+    if pixels:
+        for name in ("force.json", "force.tflite"):
+            shutil.copy(os.path.join(PIXELS, name), tmp_path / "models" / name)
     dev = runtime.Device(profile)
     backend = boardlib.load("backend", flash=str(tmp_path), device=dev)
     side = boardlib.load("sidecar", flash=str(tmp_path), device=dev)
     return dev, backend, side
 
 
+@pytest.mark.parametrize("pixels, inputs", [(True, 30 * 45), (False, 96)])
 @pytest.mark.parametrize("profile, generation, to_fb", [
     ("4.4", "tf", True), ("4.6", "ml", True), ("5.0", "ml", False)])
 def test_each_release_gets_its_generation_and_model_placement(tmp_path, profile, generation,
-                                                              to_fb):
-    dev, backend, side = _flash(tmp_path, profile)
+                                                              to_fb, pixels, inputs):
+    # the pixel model (1,350 image inputs) and the shipped tile-flow one (96 features)
+    dev, backend, side = _flash(tmp_path, profile, pixels)
     assert backend.GENERATION == generation and backend.LOAD_TO_FB is to_fb
     contract = side.read("models/force.json", "force")
     fb = dev.fb.used()
@@ -38,7 +46,7 @@ def test_each_release_gets_its_generation_and_model_placement(tmp_path, profile,
     size = os.path.getsize(tmp_path / "models" / contract["model"])
     # up to 4.8.x the weights go to the frame buffer's fb_alloc stack, from 5.0 on the heap
     assert on_fb == (size if to_fb else 0)
-    assert model.input_size == 30 * 45 and model.sha256 == contract["sha256"]
+    assert model.input_size == inputs and model.sha256 == contract["sha256"]
 
 
 @pytest.mark.parametrize("version, supported", [
@@ -82,7 +90,7 @@ def test_a_model_that_is_not_the_sidecars_is_refused_by_name(tmp_path, profile):
 
 @pytest.mark.parametrize("profile", ["4.4", "4.6", "5.0"])
 def test_a_sidecar_whose_input_size_is_not_the_models_is_refused(tmp_path, profile):
-    dev, backend, side = _flash(tmp_path, profile)
+    dev, backend, side = _flash(tmp_path, profile, pixels=True)
     contract = side.read("models/force.json", "force")
     contract["input"]["shape"] = [1, 30, 44, 1]
     with pytest.raises(backend.ModelError) as e:
@@ -90,9 +98,22 @@ def test_a_sidecar_whose_input_size_is_not_the_models_is_refused(tmp_path, profi
     assert str(e.value) == "force.tflite: input has 1350 values, sidecar says 1320"
 
 
+@pytest.mark.parametrize("profile", ["4.4", "4.6", "5.0"])
+def test_a_tile_flow_sidecar_whose_input_size_is_not_the_models_is_refused(tmp_path, profile):
+    # the shipped tile-flow model: 96 features, a sidecar that says 95
+    dev, backend, side = _flash(tmp_path, profile)
+    contract = side.read("models/force.json", "force")
+    assert contract["input"]["kind"] == "tile_flow"
+    contract["input"]["shape"] = [1, 95]
+    with pytest.raises(backend.ModelError) as e:
+        backend.Model(contract)
+    assert str(e.value) == "force.tflite: input has 96 values, sidecar says 95"
+
+
 @pytest.mark.parametrize("profile", ["4.6", "5.0"])
 def test_an_image_of_another_size_is_refused_before_the_model_runs(tmp_path, profile):
-    dev, backend, side = _flash(tmp_path, profile)
+    # the pixel path (the tile-flow model takes a vector, predict_vector)
+    dev, backend, side = _flash(tmp_path, profile, pixels=True)
     model = backend.Model(side.read("models/force.json", "force"))
     with pytest.raises(backend.ModelError) as e:
         model.predict_image(image.Image(44, 30, image.GRAYSCALE))
