@@ -254,14 +254,19 @@ def test_an_unexpected_exception_while_loading_names_the_file_and_the_exception(
     assert p.faults.text() == "force.json: TypeError no name"
 
 
-def test_the_loader_gives_each_task_its_estimator_and_model(tmp_path):
+@pytest.mark.parametrize("pixels", [False, True])
+def test_the_loader_gives_each_task_its_estimator_and_model(tmp_path, pixels):
+    # the shipped force model is the tile-flow one (TileFlowEstimator); the pixel model of
+    # models/pixels gets the image estimator (ForceEstimator)
     from tools import emulate
-    flash, _ = emulate.stage(str(tmp_path))
+    from tests.pixel_models import stage_pixels
+    flash, _ = (stage_pixels if pixels else emulate.stage)(str(tmp_path / "flash"))
     p = Parts(flash=flash)
     models = "models"
     est, model = p.b.loader.load("force", p.F.FORCE_MODEL, models, p.ring, p.faults)
     assert p.faults.text() == ""
-    assert isinstance(est, p.b.force.ForceEstimator) and est.model is model
+    want = p.b.force.ForceEstimator if pixels else p.b.tile_flow.TileFlowEstimator
+    assert type(est) is want and est.model is model
     assert len(model.sha256) == 64
     est, model = p.b.loader.load("terrain", p.F.TERRAIN_MODEL, models, p.ring, p.faults)
     assert isinstance(est, p.b.terrain.TerrainTask) and est.ring is p.ring
