@@ -1,12 +1,18 @@
 """Force from the firmware equals TFLM inference on the same preprocessed frames.
 
-The firmware runs ``board/main.py`` on the virtual walk with the force model the flash gets
-(``tools.emulate.stage``: the trained ``models/force.tflite``, else the published one; both
-profiles: ``tf`` 4.4 and ``ml`` 4.6). Every force message is checked against TFLM (the
+The pixel path: the firmware runs ``board/main.py`` on the virtual walk with the PIXEL force
+model (models/pixels, staged by ``tests/pixel_models.py``; every profile: ``tf`` 4.4, ``ml``
+4.6 and 5.0). Every force message is checked against TFLM (the
 ``tflite_micro`` Python runtime, outside the emulator) fed the same camera frame shrunk by
 OpenMV's nearest-neighbour rule (16.16 fixed point: source index ``(i * floor(65536 /
 scale)) >> 16``, e.g. scale 45/240 = 30/160 = 0.1875), scaled x/255, de-normalised with the
 sidecar's output scaling.
+
+The shipped force model (models/force.*, tile flow): what the firmware fed it equals
+``tools/train/tile_flow`` (numpy) on the frames it resized, against the integer mean of its K
+reference frames (retaken by a tare in mid-walk), and what it sent equals TFLM on those
+features scaled by the sidecar's output scaling (test_fw_tile_flow_run.py does the same for
+a fixture model of the same shape).
 """
 import json
 from pathlib import Path
@@ -15,6 +21,7 @@ import numpy as np
 import pytest
 
 from host_emulator import boardlib, runtime
+from tests.pixel_models import stage_pixels
 from tools import emulate
 from tools.virtual_paw.stimulus import make
 from host_emulator.profiles import NAMES as PROFILES
@@ -57,7 +64,8 @@ class Reference:
 
 @pytest.mark.parametrize("profile", list(PROFILES))
 def test_force_messages_equal_tflm_on_the_same_frames(profile, tmp_path):
-    flash, notes = emulate.stage(str(tmp_path))
+    flash, notes = stage_pixels(str(tmp_path))
+    assert any("force: trained model" in n for n in notes), notes
     ref = Reference(tmp_path)
     result, rec, _ = emulate.run(profile, seconds=1.5, stimulus="virtual:walk,seed=2",
                                  flash=flash)
@@ -73,6 +81,69 @@ def test_force_messages_equal_tflm_on_the_same_frames(profile, tmp_path):
         got = np.array([m.fx, m.fy, m.fz])
         worst = max(worst, float(np.max(np.abs(got - want))))
     assert worst < 1e-3, worst
+
+
+def _shipped_run(profile, tare_at, seconds=2.6):
+    """The shipped force model on the walk: per estimate call (the 60x40 frame the firmware
+    resized, the model's input vector, the force sent, reference_ready after the call); the
+    estimator is tared at call ``tare_at``."""
+    from tools.benchmarks import firmware as bench
+    calls = []
+
+    def setup(board):
+        est = board.module("tile_flow").TileFlowEstimator
+        estimate = est.estimate
+
+        def wrapped(self, img):
+            if len(calls) == tare_at:
+                assert self.tare() is True
+            out = estimate(self, img)
+            frame = np.frombuffer(bytes(img.bytearray()), np.uint8)
+            calls.append((frame.copy(), np.array(self.flow.vector.tolist()), list(out),
+                          self.reference_ready()))
+            return out
+        est.estimate = wrapped
+
+    busy, kind, notes, dropped, audio = bench.frame_costs(profile, seconds, setup=setup)
+    assert dropped == 0 and audio == 0
+    assert "force: trained model models/force.tflite" in notes, notes
+    return calls
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_the_shipped_tile_flow_model_gets_the_numpy_features_and_sends_tflm_forces(profile):
+    from tools.tflm_reference import TFLM
+    from tools.train import tile_flow as numpy_flow
+    contract = json.loads((REPO / "models" / "force.json").read_text())
+    inp = contract["input"]
+    assert inp["kind"] == "tile_flow", "models/force.json is not the tile-flow model"
+    assert inp["tile_flow"]["ridge"] == numpy_flow.RIDGE
+    k, tare_at = inp["reference"]["frames"], 40
+    w, h = inp["resize"]["width"], inp["resize"]["height"]
+    calls = _shipped_run(profile, tare_at)
+    assert len(calls) > tare_at + k + 10
+    frames = np.array([c[0].reshape(h, w) for c in calls])
+    vectors = np.array([c[1] for c in calls])
+    forces = np.array([c[2] for c in calls])
+    ready = [c[3] for c in calls]
+    assert vectors.shape[1] == inp["shape"][1]
+    for first, last in ((0, tare_at), (tare_at, len(calls))):
+        assert ready[first:first + k] == [False] * (k - 1) + [True]
+        assert not np.any(vectors[first:first + k])        # zero while the reference is taken
+        mean = (frames[first:first + k].astype(np.int64).sum(axis=0) + k // 2) // k
+        prep = numpy_flow.prepare(mean.astype(np.uint8),
+                                  tiles=tuple(inp["tile_flow"]["tiles"]),
+                                  margin=inp["tile_flow"]["margin"])
+        want = np.array([numpy_flow.features(*numpy_flow.single(f, prep))
+                         for f in frames[first + k:last]])
+        assert np.max(np.abs(want)) > 0.05
+        np.testing.assert_allclose(vectors[first + k:last], want, rtol=1e-4, atol=1e-5)
+    scaling = contract["output"]["scaling"]
+    lo, hi = np.array(scaling["min"]), np.array(scaling["max"])
+    y = TFLM((REPO / "models" / contract["model"]).read_bytes()).predict(
+        vectors.astype(np.float32))
+    np.testing.assert_allclose(forces, y * (hi - lo) + lo, rtol=1e-5, atol=1e-4)
+    assert np.ptp(forces[tare_at + k:], axis=0).max() > 1.0     # the forces follow the walk
 
 
 @pytest.mark.parametrize("profile", list(PROFILES))
