@@ -14,6 +14,7 @@ import pytest
 
 from host_emulator import boardlib, runtime
 from tests.helpers import MICROPYTHON, run_board_micropython
+from tests.pixel_models import stage_pixels
 from tools import emulate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -31,9 +32,10 @@ def _board(name):
 F = _board("faults")
 
 
-def staged(tmp_path, config=None):
+def staged(tmp_path, config=None, pixels=False):
+    """The flash of ``tools.emulate.stage`` (``pixels``: with models/pixels' force model)."""
     (tmp_path / "flash").mkdir()
-    flash, _ = emulate.stage(str(tmp_path / "flash"), config)
+    flash, _ = (stage_pixels if pixels else emulate.stage)(str(tmp_path / "flash"), config)
     return Path(flash)
 
 
@@ -117,7 +119,12 @@ BAD_SIDECARS = [
     ("force", lambda c: c["input"].update(shape="1x30x45x1"), "input.shape must be a list"),
     ("force", lambda c: c["input"].update(shape=1350), "input.shape must be a list"),
     ("force", lambda c: c["input"].update(shape=[1, "30", 45, 1]), "input.shape must be a list"),
-    ("force", lambda c: c["input"]["resize"].update(width=46), "input.shape must be [1, 30, 46"),
+    # the pixel model's (models/pixels) input size follows input.resize; the shipped tile-flow
+    # model's follows its tile grid
+    ("force/pixels", lambda c: c["input"]["resize"].update(width=46),
+     "input.shape must be [1, 30, 46"),
+    ("force", lambda c: c["input"]["tile_flow"].update(tiles=[6, 7]),
+     "input.shape must be [1, 84] (input.tile_flow"),
     ("force", lambda c: c["output"]["scaling"]["max"].__setitem__(0, INF),
      "output.scaling.max[0] is not finite"),
     ("force", lambda c: c.update(provenance=[]), "provenance must be an object"),
@@ -144,7 +151,8 @@ BAD_SIDECARS = [
 @pytest.mark.parametrize("task, edit, why", BAD_SIDECARS)
 def test_a_bad_sidecar_is_a_model_fault_and_the_other_task_runs(tmp_path, profile, task, edit,
                                                                 why):
-    flash = staged(tmp_path)
+    task, _, pixels = task.partition("/")
+    flash = staged(tmp_path, pixels=bool(pixels))
     edit_sidecar(flash, task, edit)
     _, rec = run(flash, profile)
     last = talks(rec, 3)
