@@ -1,8 +1,10 @@
 """The firmware loop under the emulator: long walks, faults, requests.
 
-Models: the published force model, and for terrain the published audio model under a probe
-sidecar with this project's features (``tools.emulate.probe_terrain_contract``; its labels are
-meaningless, only the terrain path is exercised), unless trained models are in ``models/``.
+Models: the shipped ones of ``models/`` (force: the tile-flow model, whose reference the robot
+has the paw retake in the first long swing, REQ_TARE: ``tools.emulate.run(tare=K)``), else the
+published force model, and for terrain the published audio model under a probe sidecar with
+this project's features (``tools.emulate.probe_terrain_contract``; its labels are meaningless,
+only the terrain path is exercised).
 """
 import json
 import os
@@ -16,8 +18,28 @@ from tools import emulate
 
 from tests.helpers import run_on_device
 from tools.benchmarks import firmware as bench
+from tools.benchmarks import tile_flow
 
 FRAME_US = 1e6 / 43
+# the robot's walk: seed 0's gait has swings of 204-448 ms, room for the tare (the shipped
+# model's K = 8 reference frames + 3 frame periods, 256 ms; tools.emulate.SwingTare); seed 4's
+# (106-174 ms) has none, so a robot on it could not tare in a swing
+WALK = "virtual:walk,seed=0"
+
+
+def _tare_frames():
+    """K of the shipped force sidecar's input.reference (None without one: no tare)."""
+    with open(os.path.join(emulate.MODELS, "force.json")) as f:
+        spec = json.load(f)["input"].get("reference")
+    return None if spec is None else spec["frames"]
+
+
+def _tared(rec):
+    """The tare went out in a swing of the walk (when the shipped model has a reference)."""
+    if _tare_frames() is not None:
+        t = rec.tare
+        assert t.sent_us is not None and t.swing[0] < t.sent_us < t.swing[1], (t.sent_us,
+                                                                                 t.swing)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
@@ -36,8 +58,9 @@ def _protocol():
 
 @pytest.mark.parametrize("profile, seconds", [("4.4", 60), ("4.6", 30), ("5.0", 30)])
 def test_long_walk_drops_nothing_and_reports_every_impact_in_time(profile, seconds):
-    result, rec, _ = emulate.run(profile, seconds=seconds, stimulus="virtual:walk,seed=4")
+    result, rec, _ = emulate.run(profile, seconds=seconds, stimulus=WALK, tare=_tare_frames())
     assert result.error is None
+    _tared(rec)
     fig = emulate.score(result, rec)
     assert result.summary["frames_dropped"] == 0
     assert result.summary["callbacks_dropped"] == 0
@@ -55,11 +78,16 @@ def test_long_walk_drops_nothing_and_reports_every_impact_in_time(profile, secon
     # where the release takes samples=, 32 ms on 4.4), then 2-5 ms of MFCC and model
     # (docs/firmware.md "Terrain latency"): within 90 ms on every release
     assert fig["latency_ms_max"] <= 90.0
-    # what the robot gets, against the walk's truth (seed 4, at 10128bb: terrain 0.85 / 0.89 /
-    # 0.89 and 3.24 N on every profile; a standardisation by '* std' in terrain.py once gave
-    # 0.67 / 0.57)
+    # what the robot gets, against the walk's truth. The shipped tile-flow model, tared in the
+    # walk's first long swing (0.73 s), measured at 1a6478f on seed 0: force MAE per axis
+    # 2.02 / 2.16 / 5.15 N, magnitude 5.81 N (4.4, 60 s), 2.11 / 2.14 / 5.33 and 5.94 N (4.6,
+    # 5.0, 30 s); terrain 0.96 / 0.94 / 0.94. Bounds: 6.0 N per axis and 6.6 N magnitude, 11-12 %
+    # over the worst. Without the tare (the boot reference, taken under load) the same 4.4
+    # walk gives 27.6 / 8.1 / 42.7 and 37.6 N. (The pixel model on seed 4 at 10128bb: terrain
+    # 0.85 / 0.89 / 0.89 and 3.24 N; a standardisation by '* std' in terrain.py once gave
+    # 0.67 / 0.57.)
     assert fig["terrain_accuracy"] >= 0.8, fig["terrain_accuracy"]
-    assert max(fig["force_mae_n"]) < 3.5 and fig["force_mag_mae_n"] < 4.0, (
+    assert max(fig["force_mae_n"]) < 6.0 and fig["force_mag_mae_n"] < 6.6, (
         fig["force_mae_n"], fig["force_mag_mae_n"])
     # heap flat: free heap after start-up varies by less than 1 kB
     heap = [m.heap_free for m in status[3:]]
@@ -101,25 +129,45 @@ def test_the_force_path_allocates_no_result_per_frame():
     assert first == [0.0, -5.0, 40.0] and est.estimate(img) is first
 
 
+# the plain frame's ceiling under the pessimistic costs (device us). 3 ms held for the pixel
+# model (max 2.28 / 2.18 / 2.21 ms); the shipped tile-flow model, measured at 1a6478f: max
+# 3.086 / 2.640 / 2.657 ms (mean 2.24 / 2.44 / 2.45) on 4.4 / 4.6 / 5.0, so on 4.4 it no
+# longer holds (a finding, reported: +0.8 ms of tile flow on v4.4.2's 32 ms audio blocks'
+# frames); 4.4 is pinned at 3.2 ms, the others keep 3 ms. The deadline (half a period) holds.
+PLAIN_MAX_US = {"4.4": 3200, "4.6": 3000, "5.0": 3000}
+
+
 @pytest.mark.parametrize("profile", list(PROFILES))
 def test_pessimistic_costs_keep_every_deadline(profile):
-    """Under the pessimistic cost set: every impact frame within half a period, nothing
-    dropped, and impact -> terrain message within 90 ms on every release (on 4.4 the 32 ms
-    blocks leave 47 + 32 ms + compute, since the window starts 15 ms before the onset)."""
-    busy, kind, _, dropped, audio = bench.frame_costs(profile, 10, "pessimistic")
+    """Under the pessimistic cost set: every impact frame, and the reference's frames of a
+    tare, within half a period, nothing dropped, and impact -> terrain message within 90 ms on
+    every release (on 4.4 the 32 ms blocks leave 47 + 32 ms + compute, since the window starts
+    15 ms before the onset). The walks: seed 0 with the robot's tare in a swing, and seed 4
+    (denser impacts, swings too short for a tare: the boot reference is kept)."""
+    busy, kind, _, dropped, audio = bench.frame_costs(profile, 10, "pessimistic",
+                                                      marked=tile_flow.MARKED,
+                                                      setup=tile_flow.retare(86))
     impact = busy[kind == "impact"]
     assert len(impact) >= 20 and impact.max() <= FRAME_US / 2, impact.max()
-    assert busy[kind == "plain"].max() < 3000 and dropped == 0 and audio == 0
-    result, rec, _ = emulate.run(profile, seconds=20, stimulus="virtual:walk,seed=4",
-                                 costs="pessimistic")
-    fig = emulate.score(result, rec)
-    assert result.summary["frames_dropped"] == 0 and result.summary["callbacks_dropped"] == 0
-    # one of the 49 may go: at 1.29 s on 5.0, the detector's first block after start-up fell
-    # in an impact's tail, and its floor (the median of that block) keeps the next one under
-    # the threshold (the same rule segments the training clips on the host)
-    assert fig["impacts_detected"] >= fig["impacts_true"] - 1
-    assert fig["impacts_false"] == 0
-    assert fig["latency_ms_max"] <= 90.0
+    if _tare_frames() is not None:          # the retare every 86 frames: 4 in 10 s
+        ref = busy[(kind == "prepare") | (kind == "taking")]
+        assert (kind == "prepare").sum() >= 3 and ref.max() <= FRAME_US / 2, ref.max()
+    plain = busy[kind == "plain"].max()
+    assert plain < PLAIN_MAX_US[profile] and dropped == 0 and audio == 0, plain
+    for walk, tare in ((WALK, _tare_frames()), ("virtual:walk,seed=4", None)):
+        result, rec, _ = emulate.run(profile, seconds=20, stimulus=walk, costs="pessimistic",
+                                     tare=tare)
+        if tare is not None:
+            _tared(rec)
+        fig = emulate.score(result, rec)
+        assert result.summary["frames_dropped"] == 0
+        assert result.summary["callbacks_dropped"] == 0
+        # seed 4: one of the 49 may go: at 1.29 s on 5.0, the detector's first block after
+        # start-up fell in an impact's tail, and its floor (the median of that block) keeps the
+        # next one under the threshold (the same rule segments the training clips on the host)
+        assert fig["impacts_detected"] >= fig["impacts_true"] - 1, (walk, fig)
+        assert fig["impacts_false"] == 0, (walk, fig)
+        assert fig["latency_ms_max"] <= 90.0, (walk, fig)
 
 
 STALLS = """
