@@ -1,7 +1,7 @@
 """`make emulate`: the firmware on the virtual paw, decoded live and scored against the truth.
 
     python -m tools.emulate --firmware 4.4 --seconds 20 [--stimulus virtual:walk] [--png PATH]
-                            [--tare]
+                            [--tare | --no-tare]
 
 Runs ``board/main.py`` under the emulator (``host_emulator.runner.run``) on a staged flash
 (``stage``: the repository's models, or the published reference models when no trained model
@@ -10,7 +10,10 @@ is there yet, which the output says), decodes the link bytes as they come with
 a summary and writes ``build/emulate.png`` (``make figures``: ``reports/emulate.png``).
 The scoring (``score``) is shared with the
 firmware tests and benchmark. ``--tare`` (``run(tare=K)``) has the host send REQ_TARE in the
-first swing after the hello long enough for the force reference's K frames (``SwingTare``).
+first swing after the hello long enough for the force reference's K frames (``SwingTare``);
+it is the default when the staged force model has ``input.reference`` and the stimulus has a
+gait (a robot would tare its paw in swing, as ``tools.train walk`` does); ``--no-tare`` keeps
+the boot reference.
 """
 import argparse
 import json
@@ -372,9 +375,11 @@ def main(argv=None):
     ap.add_argument("--no-live", action="store_true", help="no live table")
     ap.add_argument("--costs", choices=("central", "pessimistic"), default="central",
                     help="device-time cost set (docs/device_time.md)")
-    ap.add_argument("--tare", action="store_true",
+    ap.add_argument("--tare", action=argparse.BooleanOptionalAction, default=None,
                     help="send REQ_TARE in the first swing after the hello with room for the "
-                         "force reference's frames (a model without a reference answers none)")
+                         "force reference's frames (a model without a reference answers none; "
+                         "default: when the force model has input.reference and the stimulus "
+                         "a gait, as a robot would)")
     args = ap.parse_args(argv)
     from rich.console import Console
     console = Console(stderr=True)
@@ -382,6 +387,10 @@ def main(argv=None):
         flash, notes = stage(tmp)
         for n in notes:
             console.print("[bold]model[/bold] " + n)
+        if args.tare is None:           # the robot's default: tare in swing if it can
+            from host_emulator import stimulus
+            has_gait = getattr(stimulus.parse(args.stimulus), "gait", None) is not None
+            args.tare = has_gait and reference_frames(flash, None) is not None
         tare = reference_frames(flash) if args.tare else None
         if args.no_live or not console.is_terminal:
             result, rec, _ = run(args.firmware, args.seconds, args.stimulus, flash=flash,
