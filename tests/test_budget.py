@@ -220,8 +220,8 @@ def test_force_model_weights_are_in_the_50_heap_figures(tmp_path, stubs):
     flash = tmp_path / "flash"
     deploy.stage(flash, board=board, chosen={})
     (flash / "models").mkdir(exist_ok=True)
-    (flash / "models" / "force.tflite").write_bytes((REPO / "models" / "force.tflite")
-                                                   .read_bytes())
+    (flash / "models" / "force.tflite").write_bytes(        # the pixel model's 99,256 B
+        (REPO / "models" / "pixels" / "force.tflite").read_bytes())
     facts = budget.model_facts(flash)
     peaks = {}
     for profile in ("4.6", "5.0"):
@@ -311,7 +311,8 @@ def test_frame_buffer_and_pool_rows_per_release(tmp_path):
     deploy.stage(flash)                                  # the shipped force + terrain models
     facts = budget.model_facts(flash)
     force = facts["/models/force.tflite"]
-    assert force["input_shape"] == [1, 30, 45, 1] and force["len"] == 99_256
+    # the shipped force model (the product): tile-flow, 96 inputs, 44,208 B (0fd88c8)
+    assert force["input_shape"] == [1, 96] and force["len"] == 44_208
     models = sum(f["len"] for f in facts.values())
     frames3 = 3 * (240 * 160 * 2 + 32)
     b = budget.Budget()

@@ -16,7 +16,9 @@ from host_emulator import profiles, runtime
 from host_emulator.openmv import ml
 
 REPO = Path(__file__).resolve().parents[1]
-FORCE = str(REPO / "models" / "force.tflite")
+#: the pixel model (99,256 B; models/force.* is the tile-flow model since 0fd88c8): these tests
+#: are about where a model of its size lands
+FORCE = str(REPO / "models" / "pixels" / "force.tflite")
 KIB = 1024
 
 
@@ -36,7 +38,7 @@ def device():
 
 @pytest.fixture
 def big_model(tmp_path):
-    """A valid model of 299,256 bytes (the force model with 200,000 bytes after its
+    """A valid model of 299,256 bytes (the pixel force model with 200,000 bytes after its
     flatbuffer): larger than the 276K heap area of 4.6 and 5.0."""
     path = tmp_path / "big.tflite"
     path.write_bytes(Path(FORCE).read_bytes() + bytes(200_000))

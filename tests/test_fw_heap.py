@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tools import budget
+from tools import budget, budget_inplace
 
 REPO = Path(__file__).resolve().parents[1]
 PROFILES = budget.PROFILES
@@ -53,6 +53,41 @@ except TypeError as e:
     out["int_iadd_float"] = str(e)
 out["mfcc_live"] = live(lambda: mfcc.MFCC())[0]
 
+# in place as ulab (ndarray_inplace_ams / ndarray_inplace_divide): *= and /= as the budget
+# stages them (tools/budget_inplace.py), through a strided 2-D view, a uint8 right operand
+base = np.zeros((4, 6))
+base += 2.0
+view = base[1:3, ::2]
+px = np.frombuffer(bytearray(b"\x01\x02\x03\x04\x05\x06"), dtype=np.uint8).reshape((2, 3))
+view *= px
+view /= 4.0
+out["imul_view"] = base.tolist()
+f512 = np.zeros(512)
+f512 += 3.0
+def square():
+    global f512
+    f512 *= f512
+out["imul_garbage"] = new(square)
+out["imul_value"] = f512[7]
+out["imul_live"] = live(square)[0]
+row = np.zeros((2, 3))
+row += 1.0
+row *= np.array([1.0, 2.0, 3.0])
+out["imul_broadcast"] = row.tolist()
+try:
+    i16 *= 0.5
+    out["int_imul_float"] = "no error"
+except TypeError as e:
+    out["int_imul_float"] = str(e)
+try:
+    i16 /= 2
+    out["int_idiv"] = "no error"
+except TypeError as e:
+    out["int_idiv"] = str(e)
+n = 6
+n *= 7
+out["int_imul"] = n
+
 import backend, sidecar, image
 contract = {"model_path": "models/force.tflite", "task": "force",
             "sha256": sidecar.file_sha256("models/force.tflite"),
@@ -69,10 +104,10 @@ print(json.dumps(out))
 def run(folder, profile, heap="1M"):
     """SCRIPT on the unix port with board/lib and the stand-ins of ``profile``."""
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "script.py").write_text(SCRIPT)
+    (folder / "script.py").write_text(budget_inplace.rewrite(SCRIPT))     # as the budget
     (folder / "models").mkdir(exist_ok=True)
     (folder / "models" / "force.tflite").write_bytes(
-        (REPO / "models" / "force.tflite").read_bytes())
+        (REPO / "models" / "pixels" / "force.tflite").read_bytes())   # the pixel model
     facts = budget.model_facts(folder)
     (folder / "control.json").write_text(json.dumps({"models": facts}))
     stubs = REPO / "tools" / "mpstubs"
@@ -100,6 +135,35 @@ def test_stand_in_array_is_one_allocation_of_its_elements(costs, profile):
 def test_stand_in_in_place_add_writes_into_the_array(costs, profile):
     assert costs[profile]["iadd_same"] is True
     assert costs[profile]["int_iadd_float"] == "cannot cast output with casting rule"
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_stand_in_in_place_multiply_and_divide_write_into_the_arrays_storage(costs, profile):
+    # ulab 5.1.1 / 6.7.3 / 6.12 ndarray_inplace_ams, ndarray_inplace_divide: into the view's
+    # base, the uint8 operand read as is; nothing allocated for the result (the old stand-in's
+    # ``*=`` made a new 2,048-byte array and left ``base`` as it was)
+    c = costs[profile]
+    assert c["imul_view"] == [[2.0] * 6, [0.5, 2.0, 1.0, 2.0, 1.5, 2.0],
+                              [2.0, 2.0, 2.5, 2.0, 3.0, 2.0], [2.0] * 6]
+    assert c["imul_value"] == 9.0
+    assert c["imul_live"] < 256
+    # what stays is garbage: the unix port boxes each float read or made (32-byte blocks), so
+    # the 512 products leave 3 x 32 B each (both operands read, the product) until the next
+    # collection (the old stand-in's zip left a tuple per element too: 4 x 32 B)
+    assert c["imul_garbage"] <= 512 * 3 * 32 + 1024
+    assert c["imul_broadcast"] == [[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]
+    assert c["int_imul_float"] == "cannot cast output with casting rule"
+    assert c["int_idiv"] == "results cannot be cast to specified type"
+    assert c["int_imul"] == 42
+
+
+def test_staging_rewrites_only_multiply_and_divide_augmented_assignments():
+    src = "a += 1\nself.p[1:2, ::3] *= x / 2  # c\nv /= d\nn //= 2\n"
+    assert budget_inplace.rewrite(src) == (
+        "a += 1\nself.p[1:2, ::3] = _paw_imul(self.p[1:2, ::3], x / 2)  # c\n"
+        "v = _paw_idiv(v, d)\nn //= 2\n")
+    with pytest.raises(ValueError, match="x.py:1: a multi-line augmented assignment"):
+        budget_inplace.rewrite("a *= (1 +\n     2)\n", "x.py")
 
 
 @pytest.mark.parametrize("profile", PROFILES)

@@ -38,7 +38,7 @@ import tempfile
 from pathlib import Path
 
 from host_emulator import boardlib
-from tools import deploy, features
+from tools import budget_inplace, deploy, features
 from tools.budget_fb import check_fb, framebuffers_requested, loads_models_to_fb
 from tools.budget_heap import (  # noqa: F401  (the heap checks, also as budget.X)
     MARGIN, MICROPYTHON, STUBS, Run, bisect, check_heap, check_stub_profiles, clean_from,
@@ -127,6 +127,10 @@ def measure(board=None, models=None, frames=430, leak_frames=0, profiles=PROFILE
         files_mpy = deploy.stage(Path(tmp) / "flash_mpy", board=board, models=models, mpy=True)
         check_flash(budget, files_mpy, "lib as .mpy")
         flash = Path(tmp) / "flash"
+        staged = budget_inplace.stage(flash)        # after the flash rows: heap runs only
+        if staged:
+            budget.notes.append("heap runs: `*=` and `/=` of %d board file(s) staged as the "
+                                "stand-in ulab's in-place calls (docs/budget.md)" % staged)
         facts = model_facts(flash)
         for name, f in sorted(facts.items()):
             budget.add("model", name, "%d B file" % f["len"], "",

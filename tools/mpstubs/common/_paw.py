@@ -35,6 +35,23 @@ t_us = 0
 fb_shadow = 0       # bytes of host-only frame-buffer pixels the stand-ins made on the heap
 pool = {}           # v5.0: model path -> bytes put in the UMA pool (did not fit the GC heap)
 _next_block_us = BLOCK_US
+
+
+def _imul(a, b):
+    return a * b
+
+
+def _idiv(a, b):
+    return a / b
+
+
+try:    # ``x *= y`` / ``x /= y`` of the staged board code (tools/budget_inplace.py) until the
+    import builtins     # ulab stand-in, once imported, puts its in-place ones here
+    builtins._paw_imul = _imul
+    builtins._paw_idiv = _idiv
+    del builtins
+except (ImportError, AttributeError):
+    pass
 _block = 0
 _cb = None
 _pcm = None

@@ -1,5 +1,5 @@
 """The stand-in ndarray's operators (``code/ndarray_operators.c``): ulab's upcasting table,
-same-dtype integer arithmetic wraps, ``/`` gives float, ``+=``/``-=`` write in place.
+same-dtype integer arithmetic wraps, ``/`` gives float, ``+= -= *= /=`` write in place.
 
 The methods are made from one table and set on ``ndarray`` when this module is imported
 (``ulab.numpy`` does). Numbers are computed in the unix port's double precision and stored in
@@ -97,25 +97,111 @@ def binary(self, other, op, reverse=False):
     return ndarray(out, 0, self.shape, _contig(self.shape), dtype)
 
 
+def _inplace_strides(self, other):
+    """The right operand's element strides over ``self``'s shape, or a ValueError: ulab's
+    ``ndarray_can_broadcast_inplace`` (``code/ndarray.c``): the shapes aligned at the right,
+    each of the right operand's dimensions equal to the left one's or 1 (stride 0)."""
+    ls, rs = self.shape, other.shape
+    if len(rs) > len(ls):
+        raise ValueError("operands could not be broadcast together")
+    pad = len(ls) - len(rs)
+    st = [0] * len(ls)
+    for d in range(len(rs)):
+        if rs[d] == ls[pad + d]:
+            st[pad + d] = other.strides_e[d]
+        elif rs[d] != 1:
+            raise ValueError("operands could not be broadcast together")
+    return st
+
+
+def _rhs_offsets(self, other):
+    """Storage index of the right operand's element for each of ``self``'s, in C order."""
+    if other.shape == self.shape:
+        return other._offsets()
+    st = _inplace_strides(self, other)
+    return ndarray(other._d, other._o, self.shape, tuple(st), other.dtype)._offsets()
+
+
 def inplace(self, other, op):
-    """``a += b``, ``a -= b``: written into ``a`` in its dtype, nothing allocated (as ulab).
-    The unix port dispatches only ``__iadd__``/``__isub__`` to Python classes
-    (``MICROPY_PY_ALL_INPLACE_SPECIAL_METHODS`` is off), so ``*=`` and ``/=`` fall back to
-    a new array here: more heap than ulab, never less."""
-    if self.dtype != float and (isinstance(other, _pyfloat) or
-                                isinstance(other, ndarray) and other.dtype == float):
+    """``a += b``, ``a -= b``, ``a *= b``, ``a /= b``: written into ``a``'s own storage in its
+    dtype, through its strides (a view writes into its base), ``b`` broadcast to ``a``'s
+    shape; nothing allocated for the result (ulab's ``ndarray_inplace_ams`` and
+    ``ndarray_inplace_divide``, ``code/ndarray_operators.c``, dispatched from
+    ``ndarray_binary_op``, ``code/ndarray.c``, at 5.1.1, 6.7.3 and 6.12). ``a`` integer and
+    ``b`` float: TypeError "cannot cast output with casting rule"; ``/=`` into an integer
+    array: TypeError "results cannot be cast to specified type".
+
+    The unix port dispatches only ``__iadd__``/``__isub__`` to a Python class
+    (``MICROPY_PY_ALL_INPLACE_SPECIAL_METHODS`` is off in its standard build): for ``*=``
+    and ``/=`` the budget's heap runs stage board code with ``x *= y`` written as
+    ``x = _paw_imul(x, y)`` (``tools/budget_inplace.py``), which comes here for an ndarray."""
+    if op is _div:
+        if self.dtype != float:
+            raise TypeError("results cannot be cast to specified type")
+    elif self.dtype != float and (isinstance(other, _pyfloat) or
+                                  isinstance(other, ndarray) and other.dtype == float):
         raise TypeError("cannot cast output with casting rule")
     d = self._d
     if isinstance(other, ndarray):
-        if other.shape != self.shape:
-            raise ValueError("operands could not be broadcast together")
         src = other._d
-        for k, j in zip(self._offsets(), other._offsets()):
+        if self.shape == other.shape and self._dense() and other._dense():
+            _dense_loop(d, self._o, src, other._o, self.size, op)
+            return self
+        for k, j in zip(self._offsets(), _rhs_offsets(self, other)):
             d[k] = op(d[k], src[j])
+    elif self._dense():
+        _scalar_loop(d, self._o, other, self.size, op)
     else:
         for k in self._offsets():
             d[k] = op(d[k], other)
     return self
+
+
+def _dense_loop(d, o, src, j, n, op):
+    """Dense storage, element by element, the operator inline: no tuple per element (the
+    garbage left is the boxed floats of the unix port, docs/budget.md)."""
+    if op is _add:
+        for k in range(o, o + n):
+            d[k] += src[j]
+            j += 1
+    elif op is _sub:
+        for k in range(o, o + n):
+            d[k] -= src[j]
+            j += 1
+    elif op is _mul:
+        for k in range(o, o + n):
+            d[k] *= src[j]
+            j += 1
+    else:
+        for k in range(o, o + n):
+            d[k] = op(d[k], src[j])
+            j += 1
+
+
+def _scalar_loop(d, o, v, n, op):
+    if op is _add:
+        for k in range(o, o + n):
+            d[k] += v
+    elif op is _sub:
+        for k in range(o, o + n):
+            d[k] -= v
+    elif op is _mul:
+        for k in range(o, o + n):
+            d[k] *= v
+    else:
+        for k in range(o, o + n):
+            d[k] = op(d[k], v)
+
+
+def imul(a, b):
+    """``a *= b`` as the budget's heap runs stage it (``_paw_imul``): in place for an
+    ndarray, ``a * b`` for anything else (ints, floats, as Python does)."""
+    return inplace(a, b, _mul) if isinstance(a, ndarray) else a * b
+
+
+def idiv(a, b):
+    """``a /= b`` as staged (``_paw_idiv``): in place for an ndarray, else ``a / b``."""
+    return inplace(a, b, _div) if isinstance(a, ndarray) else a / b
 
 
 def _binary_method(op, reverse):
@@ -146,5 +232,14 @@ for _name, _op, _reflected in (("add", _add, True), ("sub", _sub, True), ("mul",
         setattr(ndarray, "__r%s__" % _name, _binary_method(_op, True))
 setattr(ndarray, "__iadd__", _inplace_method(_add))
 setattr(ndarray, "__isub__", _inplace_method(_sub))
+setattr(ndarray, "__imul__", _inplace_method(_mul))      # used where the port dispatches them
+setattr(ndarray, "__itruediv__", _inplace_method(_div))
+try:                    # the staged board code's ``*=`` / ``/=`` (tools/budget_inplace.py)
+    import builtins
+    builtins._paw_imul = imul
+    builtins._paw_idiv = idiv
+    del builtins
+except (ImportError, AttributeError):
+    pass
 setattr(ndarray, "__neg__", _neg)
 setattr(ndarray, "__abs__", _abs)
