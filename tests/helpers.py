@@ -73,3 +73,30 @@ def statement_instructions(tmp_path, profile, setup, stmt):
             fn()
             spent.append(dev.now_us() - t0)
     return spent[0] - spent[1]
+
+
+def emulator_on_pty(args, wait_s=60):
+    """Start ``python -m host_emulator run ARGS --pty`` from the repository; return (pty path,
+    process) once it has printed its ``PTY /dev/pts/N`` line (its later stderr is drained by a
+    thread), or fail the test with what it printed."""
+    import re
+    import threading
+    import time
+
+    import pytest
+    proc = subprocess.Popen([sys.executable, "-m", "host_emulator", "run", *args, "--pty"],
+                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    err, pty = [], None
+    deadline = time.monotonic() + wait_s
+    while pty is None and time.monotonic() < deadline and proc.poll() is None:
+        line = proc.stderr.readline()
+        err.append(line)
+        match = re.match(r"PTY (\S+)", line)
+        pty = match.group(1) if match else None
+    if pty is None:
+        proc.kill()
+        pytest.fail("the emulator gave no 'PTY /dev/pts/N' line:\n" + "".join(err)
+                    + (proc.stderr.read() if proc.poll() is not None else ""))
+    threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True).start()
+    return pty, proc

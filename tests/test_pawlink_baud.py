@@ -6,10 +6,6 @@ nothing, writes are not sent) and OpenMV 5.0 hands the port to the OpenMV protoc
 request gets no answer). pawlink's old default (921600) therefore gets no hello from a board;
 its default now is ``DEFAULT_BAUD`` (115200), where the paw answers.
 """
-import re
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 
@@ -17,6 +13,7 @@ import pytest
 import serial
 
 from host_emulator.profiles import NAMES as PROFILES
+from tests.helpers import emulator_on_pty
 from tools import pawlink
 from tools.pawlink.connection import DEFAULT_BAUD, NoHello
 
@@ -25,21 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(params=PROFILES)
 def emulator(request):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "host_emulator", "run", "board/main.py", "--pty", "--firmware",
-         request.param, "--seconds", "40"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    pty, err = None, []
-    deadline = time.monotonic() + 60
-    while pty is None and time.monotonic() < deadline and proc.poll() is None:
-        line = proc.stderr.readline()
-        err.append(line)
-        match = re.match(r"PTY (\S+)", line)
-        pty = match.group(1) if match else None
-    if pty is None:
-        proc.kill()
-        pytest.fail("no PTY line from the emulator:\n" + "".join(err))
-    threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True).start()
+    pty, proc = emulator_on_pty(["board/main.py", "--firmware", request.param, "--seconds",
+                                 "40"])
     yield request.param, pty
     proc.kill()
     proc.wait()

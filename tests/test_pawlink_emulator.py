@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import emulator_on_pty
 from tests.test_pawlink import PtyDevice
 from tools import pawlink
 from tools.flash import stage as stage_flash
@@ -49,23 +50,8 @@ def _flash(dest):
 def _start(tmp, seconds):
     """Start the emulator on its pty; yield (pty path, serial log path, process)."""
     log = tmp / "serial.bin"
-    proc = subprocess.Popen(
-        [PY, "-m", "host_emulator", "run", *_flash(tmp / "flash"), "--pty", "--stimulus",
-         "virtual:walk", "--seconds", str(seconds), "--serial-log", str(log)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    err, pty = [], None
-    deadline = time.monotonic() + 60
-    while pty is None and time.monotonic() < deadline and proc.poll() is None:
-        line = proc.stderr.readline()
-        err.append(line)
-        match = re.match(r"PTY (\S+)", line)
-        pty = match.group(1) if match else None
-    if pty is None:
-        proc.kill()
-        pytest.fail("the emulator gave no 'PTY /dev/pts/N' line:\n" + "".join(err)
-                    + (proc.stderr.read() if proc.poll() is not None else ""))
-    drain = threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True)
-    drain.start()
+    pty, proc = emulator_on_pty([*_flash(tmp / "flash"), "--stimulus", "virtual:walk",
+                                 "--seconds", str(seconds), "--serial-log", str(log)])
     yield pty, log, proc
     proc.kill()
     proc.wait()

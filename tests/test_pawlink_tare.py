@@ -5,17 +5,15 @@ stages both). ``Paw.tare()`` gets the answer status (``taking``,
 one more tare) and then ``ready``; ``pawlink tare PORT`` prints the answer, and says in one
 line (exit 2) that a paw whose force model has no reference has nothing to tare."""
 import csv
-import re
 import struct
 import subprocess
 import sys
-import threading
 import zlib
-import time
 from pathlib import Path
 
 import pytest
 
+from tests.helpers import emulator_on_pty
 from tests.test_fw_tare_app import MODEL_DIRS, _flash
 from tools import pawlink
 
@@ -27,22 +25,8 @@ pytestmark = pytest.mark.skipif(
 
 
 def _start(flash, seconds):
-    proc = subprocess.Popen(
-        [PY, "-m", "host_emulator", "run", str(Path(flash) / "main.py"), "--flash", flash,
-         "--pty", "--stimulus", "virtual:walk", "--seconds", str(seconds)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    err, pty = [], None
-    deadline = time.monotonic() + 60
-    while pty is None and time.monotonic() < deadline and proc.poll() is None:
-        line = proc.stderr.readline()
-        err.append(line)
-        match = re.match(r"PTY (\S+)", line)
-        pty = match.group(1) if match else None
-    if pty is None:
-        proc.kill()
-        pytest.fail("the emulator gave no 'PTY /dev/pts/N' line:\n" + "".join(err))
-    threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True).start()
-    return pty, proc
+    return emulator_on_pty([str(Path(flash) / "main.py"), "--flash", flash, "--stimulus",
+                            "virtual:walk", "--seconds", str(seconds)])
 
 
 def _cli(pty, seconds=15):
