@@ -7,7 +7,6 @@ request gets no answer). pawlink's old default (921600) therefore gets no hello 
 its default now is ``DEFAULT_BAUD`` (115200), where the paw answers.
 """
 import time
-from pathlib import Path
 
 import pytest
 import serial
@@ -17,7 +16,6 @@ from tests.helpers import emulator_on_pty
 from tools import pawlink
 from tools.pawlink.connection import DEFAULT_BAUD, NoHello
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(params=PROFILES)
