@@ -144,49 +144,58 @@ def audio_features(clips, progress=True, return_onsets=False):
     return (x, onsets) if return_onsets else x
 
 
-def firmware_force_check(tflite_bytes, frames, expected_inputs, size, profiles=("4.4", "4.6"),
-                         reference=None, reference_frames=()):
-    """Run a force model the firmware's way (sidecar, ``backend.Model``, ``force.prepare``,
-    the emulator's ``tf``/``ml`` shim) on emulated images of ``frames`` and compare its outputs
-    with TFLM on ``expected_inputs`` (what training used). With ``reference`` (the sidecar's
-    ``input.reference``), ``force.ForceEstimator`` is fed ``reference_frames`` first (its boot
-    capture of the unloaded sole) and then ``frames``. Returns dict(max_abs_diff, module)."""
-    from tools.tflm_reference import TFLM, sha256
-    want = TFLM(tflite_bytes).predict(expected_inputs)
-    h, w = size
+def firmware_estimates(tflite_bytes, sidecar, frames, reference_frames=(),
+                       profiles=("4.4", "4.6")):
+    """Forces (N) of a force model run the firmware's way under the emulator: the sidecar read
+    by ``board/lib/sidecar.py``, ``backend.Model``, ``force.estimator`` (pixels or tile flow)
+    fed ``reference_frames`` first (its capture of the unloaded sole), then ``frames``, as
+    camera images. Returns [(backend generation, (n, 3) array)] per profile."""
     flash = tempfile.mkdtemp(prefix="paw_flash_")
     try:
         shutil.copytree(os.path.join(BOARD, "lib"), os.path.join(flash, "lib"))
         os.makedirs(os.path.join(flash, "models"))
         with open(os.path.join(flash, "models", "force.tflite"), "wb") as f:
             f.write(tflite_bytes)
-        sidecar = dict(force_contract(w, h), contract=1, task="force", model="force.tflite",
-                       sha256=sha256(tflite_bytes), provenance={},
-                       output={"names": ["fx", "fy", "fz"], "units": "N",
-                               "scaling": {"min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 1.0]}})
-        if reference is not None:
-            sidecar["input"]["reference"] = reference
         with open(os.path.join(flash, "models", "force.json"), "w") as f:
             json.dump(sidecar, f)
-        worst, modules = 0.0, []
+        out = []
         for profile in profiles:
             dev = runtime.Device(profile)
-            sidecar_mod = boardlib.load("sidecar", flash=flash, device=dev)
-            contract = sidecar_mod.read("models/force.json", "force")
+            contract = boardlib.load("sidecar", flash=flash, device=dev).read(
+                "models/force.json", "force")
             backend = boardlib.load("backend", flash=flash, device=dev)
-            force = boardlib.load("force", flash=flash, device=dev)
-            model = backend.Model(contract)
-            if reference is None:
-                got = [list(model.predict_image(force.prepare(_gray(fr), contract)))
-                       for fr in frames]
-            else:
-                est = force.ForceEstimator(contract, model)
-                for rf in reference_frames:
-                    est.estimate(_gray(rf))
-                got = [list(est.estimate(_gray(fr))) for fr in frames]
-            got = np.array(got, dtype=np.float64)
-            worst = max(worst, float(np.max(np.abs(got - want))))
-            modules.append(backend.GENERATION)
-        return {"max_abs_diff": worst, "module": "/".join(modules)}
+            est = boardlib.load("force", flash=flash, device=dev).estimator(
+                contract, backend.Model(contract))
+            for rf in reference_frames:
+                est.estimate(_gray(rf))
+            got = np.array([list(est.estimate(_gray(fr))) for fr in frames], dtype=np.float64)
+            out.append((backend.GENERATION, got))
+        return out
     finally:
         shutil.rmtree(flash, ignore_errors=True)
+
+
+def compare_estimates(runs, want):
+    """dict(max_abs_diff, module) of :func:`firmware_estimates`' ``runs`` against ``want``."""
+    return {"max_abs_diff": max(float(np.max(np.abs(got - want))) for _, got in runs),
+            "module": "/".join(gen for gen, _ in runs)}
+
+
+def firmware_force_check(tflite_bytes, frames, expected_inputs, size, profiles=("4.4", "4.6"),
+                         reference=None, reference_frames=()):
+    """Run a pixel force model the firmware's way (:func:`firmware_estimates`, output scaling
+    0..1) on emulated images of ``frames`` and compare its outputs with TFLM on
+    ``expected_inputs`` (what training used). With ``reference`` (the sidecar's
+    ``input.reference``), the estimator is fed ``reference_frames`` first (its boot capture of
+    the unloaded sole) and then ``frames``. Returns dict(max_abs_diff, module)."""
+    from tools.tflm_reference import TFLM, sha256
+    h, w = size
+    sidecar = dict(force_contract(w, h), contract=1, task="force", model="force.tflite",
+                   sha256=sha256(tflite_bytes), provenance={},
+                   output={"names": ["fx", "fy", "fz"], "units": "N",
+                           "scaling": {"min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 1.0]}})
+    if reference is not None:
+        sidecar["input"]["reference"] = reference
+    runs = firmware_estimates(tflite_bytes, sidecar, frames,
+                              reference_frames if reference is not None else (), profiles)
+    return compare_estimates(runs, TFLM(tflite_bytes).predict(expected_inputs))

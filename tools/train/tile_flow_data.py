@@ -243,11 +243,7 @@ def firmware_check(tflite_bytes, sidecar, unit_seed, trajectory, frames, preset=
     K unloaded frames (its reference) and then the first ``n`` kept frames, as camera images;
     compare its forces (N) with TFLM on this module's features of the same frames.
     Returns dict(max_abs_diff (N), module)."""
-    import json
-    import shutil
-    import tempfile
-    from host_emulator import boardlib, runtime
-    from tools.features import _gray
+    from tools import features as features_mod
     from tools.tflm_reference import TFLM
     index = kept(trajectory, frames)[:n]
     imgs, _, _, refs = render(unit_seed, trajectory, unit_seed, preset, index)
@@ -255,27 +251,5 @@ def firmware_check(tflite_bytes, sidecar, unit_seed, trajectory, frames, preset=
     s = sidecar["output"]["scaling"]
     lo, hi = np.asarray(s["min"]), np.asarray(s["max"])
     want = TFLM(tflite_bytes).predict(x) * (hi - lo) + lo
-    flash = tempfile.mkdtemp(prefix="paw_flash_")
-    try:
-        shutil.copytree(os.path.join(BOARD, "lib"), os.path.join(flash, "lib"))
-        os.makedirs(os.path.join(flash, "models"))
-        with open(os.path.join(flash, "models", "force.tflite"), "wb") as f:
-            f.write(tflite_bytes)
-        with open(os.path.join(flash, "models", "force.json"), "w") as f:
-            json.dump(sidecar, f)
-        worst, modules = 0.0, []
-        for profile in profiles:
-            dev = runtime.Device(profile)
-            contract = boardlib.load("sidecar", flash=flash, device=dev).read(
-                "models/force.json", "force")
-            backend = boardlib.load("backend", flash=flash, device=dev)
-            est = boardlib.load("force", flash=flash, device=dev).estimator(
-                contract, backend.Model(contract))
-            for r in refs:
-                est.estimate(_gray(r))
-            got = np.array([list(est.estimate(_gray(fr))) for fr in imgs], dtype=np.float64)
-            worst = max(worst, float(np.max(np.abs(got - want))))
-            modules.append(backend.GENERATION)
-        return {"max_abs_diff": worst, "module": "/".join(modules)}
-    finally:
-        shutil.rmtree(flash, ignore_errors=True)
+    return features_mod.compare_estimates(
+        features_mod.firmware_estimates(tflite_bytes, sidecar, imgs, refs, profiles), want)
