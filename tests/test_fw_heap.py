@@ -87,6 +87,17 @@ except TypeError as e:
 n = 6
 n *= 7
 out["int_imul"] = n
+small = np.zeros(100)
+small += 3.0
+def clear():
+    global small
+    small -= small
+def scale():
+    global small
+    small *= 0.5
+out["clear_garbage"] = new(clear)
+out["clear_value"] = small[5]
+out["small_garbage"] = new(scale)
 
 import backend, sidecar, image
 contract = {"model_path": "models/force.tflite", "task": "force",
@@ -147,10 +158,13 @@ def test_stand_in_in_place_multiply_and_divide_write_into_the_arrays_storage(cos
                               [2.0, 2.0, 2.5, 2.0, 3.0, 2.0], [2.0] * 6]
     assert c["imul_value"] == 9.0
     assert c["imul_live"] < 256
-    # what stays is garbage: the unix port boxes each float read or made (32-byte blocks), so
-    # the 512 products leave 3 x 32 B each (both operands read, the product) until the next
-    # collection (the old stand-in's zip left a tuple per element too: 4 x 32 B)
-    assert c["imul_garbage"] <= 512 * 3 * 32 + 1024
+    # the unix port boxes each float read or made (32-byte blocks): 3 per element (both
+    # operands, the product), about 2 x 32 B for a scalar operand; an operation on 256 float
+    # elements or more collects them at once (the board's C loop makes none); ``a -= a``
+    # clears without reading (the old stand-in's zip left a tuple per element too)
+    assert c["imul_garbage"] < 1024
+    assert 100 * 32 <= c["small_garbage"] <= 100 * 3 * 32 + 512
+    assert c["clear_garbage"] < 512 and c["clear_value"] == 0.0
     assert c["imul_broadcast"] == [[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]
     assert c["int_imul_float"] == "cannot cast output with casting rule"
     assert c["int_idiv"] == "results cannot be cast to specified type"

@@ -5,6 +5,7 @@ The methods are made from one table and set on ``ndarray`` when this module is i
 (``ulab.numpy`` does). Numbers are computed in the unix port's double precision and stored in
 the result's dtype.
 """
+import gc as _gc
 from ulab.numpy._ndarray import ndarray, _buffer, _contig, _map, float, int16, uint8, uint16, \
     int8
 
@@ -144,8 +145,14 @@ def inplace(self, other, op):
     d = self._d
     if isinstance(other, ndarray):
         src = other._d
+        if op is _sub and src is d and other._o == self._o and \
+                other.strides_e == self.strides_e and other.shape == self.shape:
+            for k in self._offsets():       # a -= a (values finite): zeros, no float boxed
+                d[k] = 0
+            return self
         if self.shape == other.shape and self._dense() and other._dense():
             _dense_loop(d, self._o, src, other._o, self.size, op)
+            _collect(self)
             return self
         for k, j in zip(self._offsets(), _rhs_offsets(self, other)):
             d[k] = op(d[k], src[j])
@@ -154,7 +161,20 @@ def inplace(self, other, op):
     else:
         for k in self._offsets():
             d[k] = op(d[k], other)
+    _collect(self)
     return self
+
+
+#: An in-place operation on this many float elements or more collects its garbage at once
+#: (docs/budget.md, "Boxed floats"): ulab's C loop makes none, so the heap after it is the
+#: heap before it; here it would leave ~96 B of boxed floats per element for the allocator
+#: to fill the lowest holes with until the next collection.
+COLLECT_AT = 256
+
+
+def _collect(a):
+    if a.dtype == float and a.size >= COLLECT_AT:
+        _gc.collect()
 
 
 def _dense_loop(d, o, src, j, n, op):
