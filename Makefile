@@ -12,7 +12,7 @@ DATA      ?= data/virtual
 COSTS     ?= central
 OPENMV    ?=
 
-.PHONY: emulate test test-core test-train bench budget data train grid deploy preview clean mutate examples figures lint
+.PHONY: emulate test test-core test-train bench budget data train train-tile-flow grid deploy preview clean mutate examples figures lint
 
 $(VENV)/.installed: requirements/emulator.txt requirements/pawlink.txt
 	$(PY) -m venv $(VENV)
