@@ -61,12 +61,13 @@ data: $(VENV)/.installed
 # the shipped models: the terrain network and the pixel force network (models/pixels, a model
 # for one paw: the lowest error on its own unit) from DATA, then the tile-flow force network
 # (models/force.*: transfers between paws; 96 virtual units, tools/train/tile_flow_run.py)
+# (the tile-flow model first: reports/training.md, written last, carries its reports/tile_flow.md)
 train: $(TVENV)/.installed
+	$(MAKE) train-tile-flow
 	$(TPY) -m tools.train all --data $(DATA) --generate --models build/train/models --reports reports
 	mkdir -p models/pixels
 	cp build/train/models/terrain.json build/train/models/terrain.tflite models/
 	cp build/train/models/force.json build/train/models/force.tflite models/pixels/
-	$(MAKE) train-tile-flow
 
 # the tile-flow force model alone (6-10 min): models/force.* + force_replay.npz,
 # reports/tile_flow.md
