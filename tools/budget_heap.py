@@ -22,6 +22,12 @@ REPO = Path(__file__).resolve().parents[1]
 STUBS = REPO / "tools" / "mpstubs"
 MICROPYTHON = Path(sys.executable).parent / "micropython"
 AIM = 2 / 3                     # a note above this share of the GC pool (120 kB of 183 on 4.4)
+# the unix port is 64-bit, the board 32-bit: its objects take more heap. The same firmware
+# needed 1.315 x (pixel force model, 146.0 / 111.0 kB) and 1.332 x (tile-flow model, 192.7 /
+# 144.7 kB bisected) on 4.4 of what it needs on the Cortex-M7 instrument (real ulab, 32-bit;
+# docs/budget.md, "The port ratio"). A profile whose heap fails at the board's size is then run
+# once at PORT_RATIO x it (rounded down from both): clean there, it passes, and the table says so.
+PORT_RATIO = 1.30
 #: The gate's window: the run must pass at every KiB from the board's heap down to this much
 #: below it, so that a fragmentation hole just under the board's size fails (docs/budget.md).
 MARGIN = 16 * KIB
@@ -259,6 +265,21 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
     else:
         fit = runs[board] = run_board(flash, profile, board, frames, facts, stubs=stubs)
     name = "heap clean from, profile %s" % profile
+    if not split and not fit.clean and "MemoryError" in fit.failure():
+        # the 64-bit port's larger objects (PORT_RATIO): judged at the board's heap x the
+        # ratio, every row, and the table says so
+        wide = stub_need + int(total * PORT_RATIO)
+        trial = run_board(flash, profile, wide, frames, facts, stubs=stubs)
+        if trial.clean:
+            budget.notes.append(
+                "profile %s: fails at the board's %s on the 64-bit unix port (%s), runs at x %.2f"
+                " (%s): judged with the port ratio (docs/budget.md); the Cortex-M7 instrument "
+                "judges this profile (python -m tools.armsim.heap)"
+                % (profile, kb(total), fit.failure(), PORT_RATIO, kb(wide - stub_need)))
+            total, largest = int(total * PORT_RATIO), int(largest * PORT_RATIO)
+            board = total + stub_need
+            fit = runs[board] = trial
+            name += " (x %.2f port ratio)" % PORT_RATIO
     if not fit.clean and "MemoryError" not in fit.failure():
         budget.add("GC heap", name, "run failed", kb(total), False, fit.failure(), profile)
         return fit
