@@ -265,6 +265,7 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
     else:
         fit = runs[board] = run_board(flash, profile, board, frames, facts, stubs=stubs)
     name = "heap clean from, profile %s" % profile
+    unscaled = ""
     if not split and not fit.clean and "MemoryError" in fit.failure():
         # the 64-bit port's larger objects (PORT_RATIO): judged at the board's heap x the
         # ratio, every row, and the table says so
@@ -276,7 +277,10 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
                 " (%s): judged with the port ratio (docs/budget.md); the Cortex-M7 instrument "
                 "judges this profile (python -m tools.armsim.heap)"
                 % (profile, kb(total), fit.failure(), PORT_RATIO, kb(wide - stub_need)))
-            total, largest = int(total * PORT_RATIO), int(largest * PORT_RATIO)
+            # one block is the same bytes on either port: the largest area is not scaled, and
+            # a block too large for it fails with what the board's heap said
+            unscaled = "; at the board's %s: %s" % (kb(total), fit.failure())
+            total = int(total * PORT_RATIO)
             board = total + stub_need
             fit = runs[board] = trial
             name += " (x %.2f port ratio)" % PORT_RATIO
@@ -349,11 +353,12 @@ def check_heap(budget, flash, tmp, profile, frames, facts, stubs, margin=MARGIN,
         budget.add("GC heap", "largest block needed, profile %s" % profile, kb(block),
                    kb(largest), block <= largest,
                    "smallest area size the run passes in, heap carved into such areas; "
-                   "largest heap area %s" % kb(largest), profile)
+                   "largest heap area %s%s" % (kb(largest), unscaled if block > largest else ""),
+                   profile)
     else:
         budget.add("GC heap", "largest block needed, profile %s" % profile,
                    "> %s" % kb(hi * KIB), kb(largest), False,
-                   "does not run in areas of %s" % kb(hi * KIB), profile)
+                   "does not run in areas of %s%s" % (kb(hi * KIB), unscaled), profile)
     weights = [(m, f["len"]) for m, f in sorted(facts.items())]
     if weights and not lim["profile"].ml_load_to_fb and lim["profile"].has_ml:
         pooled = fit.report.get("pool", {})
