@@ -65,15 +65,12 @@ def test_the_fixture_is_the_committed_model():
         "9cd436a565cbfca10483ae280a28b612e4a2fbc37338858357640bc46023ea69")
 
 
-TRAIN_PY = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                        ".venv-train", "bin", "python")
-
-
-@pytest.mark.skipif(not os.path.exists(TRAIN_PY), reason="no .venv-train (TensorFlow)")
+@pytest.mark.train     # the script needs TensorFlow: make test-train's .venv-train runs it
 def test_the_fixture_is_what_its_script_writes():
     import subprocess
+    import sys
     script = os.path.join(os.path.dirname(tfb.FIXTURE), "make_tile_flow_model.py")
-    out = subprocess.run([TRAIN_PY, script, "--check"], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, script, "--check"], capture_output=True, text=True,
                          timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr[-2000:]
 
