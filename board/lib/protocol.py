@@ -76,8 +76,9 @@ FAULT_TEXT_MAX = const(60)
 STATUS_REF_FMT = "<BH"
 STATUS_REF_SIZE = const(3)
 REF_NONE = const(0)         # no reference: a model without input.reference, or none loaded
-REF_TAKING = const(1)       # its frames being taken (at boot or after a tare)
+REF_TAKING = const(1)       # a take running: its still frames being gathered (boot, tare)
 REF_READY = const(2)
+REF_WAITING = const(3)      # a take stopped at a frame that was not still; resumes at REQ_TARE
 
 # HELLO: str8 fw_version, str8 profile, u8 n labels + n str8, u8 n models + n (str8 name,
 # u8 hash length + raw hash bytes), then optionally str8 reset cause (firmware 1.1.0+).

@@ -25,6 +25,8 @@ MAX_LABELS = 16
 LABEL_MAX = 24              # bytes of one label (UTF-8)
 LABELS_BYTES = 120          # all labels with their length bytes: what the hello has room for
 REFERENCE_MAX_FRAMES = 64   # board/lib/reference.py MAX_FRAMES
+STILL_DEFAULT = 4.0         # input.reference.still when absent: RMS DN of a still take frame
+STILL_MAX = 255             # an RMS difference of 8-bit pixels is at most 255
 KINDS = ("pixels", "tile_flow")     # input.kind of a force model (absent: pixels)
 TILE_FLOW_MAX_PIXELS = 120 * 80     # the resized frame of a tile-flow model (its heap: ~10 B/px)
 TILE_FLOW_MAX_TILES = 16            # tile rows, tile columns
@@ -104,6 +106,23 @@ def _shape(c, name):
     return shape
 
 
+def _check_reference(c, name):
+    """``input.reference``'s take: ``frames`` (K) and the optional ``still``, the RMS
+    difference in DN to the take's first frame up to which a frame is still (added)."""
+    _int(c, "input.reference.frames", name, 1, REFERENCE_MAX_FRAMES)
+    if "still" in c["input"]["reference"]:
+        v = _number(c, "input.reference.still", name)
+        if not 0 < v <= STILL_MAX:
+            raise SidecarError("%s: input.reference.still must be in (0, %d] DN"
+                               % (name, STILL_MAX))
+
+
+def still(spec):
+    """The stillness threshold of a reference ``spec`` (the sidecar's ``input.reference``,
+    checked): ``still``, or ``STILL_DEFAULT`` when absent."""
+    return spec.get("still", STILL_DEFAULT)
+
+
 def _check_pixels(c, name, h, w):
     """``input.kind`` absent or "pixels": the resized frame itself, optionally minus the
     unloaded sole (``input.reference``, board/lib/reference.py)."""
@@ -113,7 +132,7 @@ def _check_pixels(c, name, h, w):
     if "reference" in _get(c, "input", name):
         if not isinstance(_get(c, "input.reference", name), dict):
             raise SidecarError("%s: input.reference must be an object" % name)
-        _int(c, "input.reference.frames", name, 1, REFERENCE_MAX_FRAMES)
+        _check_reference(c, name)
         _expect(c, "input.reference.offset", name, (128,))
 
 
@@ -142,7 +161,7 @@ def _check_tile_flow(c, name, h, w):
         raise SidecarError("%s: input.tile_flow.ridge must be in (0, 1]" % name)
     if not isinstance(_get(c, "input.reference", name), dict):
         raise SidecarError("%s: input.reference must be an object" % name)
-    _int(c, "input.reference.frames", name, 1, REFERENCE_MAX_FRAMES)
+    _check_reference(c, name)
     n = 2 * tiles[0] * tiles[1]
     if _shape(c, name) != [1, n]:
         raise SidecarError("%s: input.shape must be [1, %d] (input.tile_flow.tiles)" % (name, n))
