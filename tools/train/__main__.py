@@ -9,7 +9,8 @@ Subcommands::
     tile-flow --models DIR [--units 0-19,28-99,116-119 --frames 400 --trajectory-frames 2400]
                                                        the tile-flow force model: train on
                                                        rendered units, export, measure
-    walk --models DIR --units 0,20,21 [--seconds 10]    firmware under the emulator on several
+    walk --models DIR --units 0,20,21 [--seconds 10] [--camera P --acoustics P]
+                                                        firmware under the emulator on several
                                                         virtual paws
     calibration-table --metrics M.json [--before B.json] --out reports/calibration.md
                                                        paper vs virtual paw
@@ -97,6 +98,11 @@ def _args(argv):
     w.add_argument("--seconds", type=float, default=10.0)
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--firmware", default="4.4")
+    from tools.virtual_paw.camera import PRESETS as camera_presets
+    w.add_argument("--camera", default="default", choices=tuple(camera_presets),
+                   help="the walk's camera preset (tools/virtual_paw/camera.py PRESETS)")
+    w.add_argument("--acoustics", default="default", choices=("default", "paper"),
+                   help="the walk's acoustics (paper: microphone.CALIBRATED)")
     w.add_argument("--json", help="also write the figures to this file")
     from tools.train import tile_flow_cli
     tile_flow_cli.add_parser(sub)
@@ -368,11 +374,14 @@ def run_walk(a):
         raise CliError("--units: give at least one unit seed")
     if not os.path.isfile(os.path.join(a.models, "force.json")):
         raise CliError("--models %s: no force.json there" % a.models)
-    rows = walk.walk(a.models, units, a.seconds, a.seed, a.firmware)
+    rows = walk.walk(a.models, units, a.seconds, a.seed, a.firmware, camera=a.camera,
+                     acoustics=a.acoustics)
     for r in rows:
-        print("unit %3d  |F| MAE %6.2f N  per axis %s  messages %s  frames dropped %d"
+        print("unit %3d  |F| MAE %6.2f N  per axis %s  messages %s  frames dropped %d  "
+              "terrain %d/%d of %d impacts"
               % (r["unit"], r["force_mag_mae_n"], r["force_mae_n"], r["force_messages"],
-                 r["frames_dropped"]))
+                 r["frames_dropped"], r["terrain_correct"], r["impacts_detected"],
+                 r["impacts_true"]))
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=2)

@@ -39,6 +39,8 @@ SNR_DB = (3.0, 30.0)             # impact energy in its first 1000 samples over 
 SPREAD = 1.0                     # widening of every terrain's frequency ranges (log scale)
 CALIBRATED = (0.8, 3, 0.5)       # (SPREAD, PATCHES, PATCH_OCTAVES) fitted to the paper's
                                  # Table II under its protocol (docs/calibration.md)
+ACOUSTICS = {"default": (1.0, 1, 0.0), "paper": CALIBRATED}   # named (SPREAD, PATCHES,
+                                 # PATCH_OCTAVES): the walk's ``acoustics=`` (Stream)
 BODY_MIX = (0.0, 0.8)            # share of the paw-and-leg body resonance in an impact
 PATCHES = 1                      # recording patches per terrain (1: one population)
 PATCH_OCTAVES = 0.0              # spread of the patches' spectral centres (octaves, s.d.)
@@ -218,6 +220,29 @@ def draw_strength(rng):
     return float(np.clip(rng.lognormal(np.log(0.25), 0.5), 0.03, 1.5))
 
 
+def acoustics_preset(name):
+    """(SPREAD, PATCHES, PATCH_OCTAVES) of the preset ``name`` of :data:`ACOUSTICS`."""
+    if name not in ACOUSTICS:
+        raise ValueError("acoustics preset %r: not one of %s" % (name, ", ".join(ACOUSTICS)))
+    return ACOUSTICS[name]
+
+
+def patched_impact_wave(terrain, rng, strength, acoustics):
+    """:func:`impact_wave` under the (SPREAD, PATCHES, PATCH_OCTAVES) ``acoustics``; with more
+    than one patch the impact's patch is drawn from ``rng`` first, as :func:`clip` does. The
+    module's settings are those of ``acoustics`` only during the call and restored after it
+    (so two streams with different presets, read in any order, never see each other's)."""
+    global _SHIFT
+    value, patches, octaves = acoustics
+    with spread(value, patches, octaves):
+        patch = int(rng.integers(PATCHES)) if PATCHES > 1 else None
+        _SHIFT = 0.0 if patch is None else patch_shift(terrain, patch)
+        try:
+            return impact_wave(terrain, rng, strength)
+        finally:
+            _SHIFT = 0.0
+
+
 def impact(terrain, rng, strength=None):
     """Clean int16 impact samples (IMPACT_SAMPLES,) at unit mic gain."""
     return to_pcm(impact_wave(terrain, rng, draw_strength(rng) if strength is None else strength))
@@ -293,13 +318,18 @@ class Stream:
     ``events(until_sample)`` returns the impacts known up to a sample, a list of
     (onset_sample, terrain, strength) in time order. Background is made in 1-s chunks seeded by
     ``(seed, chunk)`` and each impact by ``(seed, its index)``, so any read is deterministic
-    whatever the order of reads.
+    whatever the order of reads. ``acoustics`` names a preset of :data:`ACOUSTICS`: the
+    impacts are synthesised under it (:func:`patched_impact_wave`: each impact of a terrain
+    lands on one of its recording patches, drawn from the impact's own stream); "default"
+    synthesises with the module's settings as before.
     """
 
-    def __init__(self, seed, events, gain=1.0):
+    def __init__(self, seed, events, gain=1.0, acoustics="default"):
         self.seed = int(seed)
         self.events = events
         self.gain = gain
+        self.acoustics = acoustics
+        self._preset = None if acoustics == "default" else acoustics_preset(acoustics)
         rng = np.random.default_rng([0xA0D1, self.seed])
         self.voice = draw_voice(rng)
         self.level = rng.uniform(0.003, 0.012)
@@ -322,8 +352,9 @@ class Stream:
                     continue
                 w = self._waves.get(k)
                 if w is None:
-                    w = impact_wave(terrain, np.random.default_rng([0xA0D1, self.seed, 2, k]),
-                                    strength)
+                    rng = np.random.default_rng([0xA0D1, self.seed, 2, k])
+                    w = (impact_wave(terrain, rng, strength) if self._preset is None
+                         else patched_impact_wave(terrain, rng, strength, self._preset))
                     self._waves[k] = w
                     while len(self._waves) > 32:
                         self._waves.pop(min(self._waves))

@@ -1,5 +1,7 @@
 """The virtual paw as an emulator stimulus source:
-``virtual:walk[,unit=U,seed=S,terrain=NAME|mixed]``.
+``virtual:walk[,unit=U,seed=S,terrain=NAME|mixed,camera=P,acoustics=P]`` (camera: a preset of
+``tools.virtual_paw.camera.PRESETS``; acoustics: of ``tools.virtual_paw.microphone.ACOUSTICS``,
+"paper" the calibrated acoustics; both "default" unless named).
 
 Registered with ``host_emulator.stimulus`` (the emulator imports no host tool by name): on
 import of this module, and declared in the repository's ``pyproject.toml``
@@ -10,7 +12,7 @@ from host_emulator import stimulus
 from host_emulator.stimulus import StimulusError
 
 SCENARIOS = ("walk",)
-OPTIONS = ("unit", "seed", "terrain")
+OPTIONS = ("unit", "seed", "terrain", "camera", "acoustics")
 
 
 def from_spec(arg, spec):
@@ -24,8 +26,14 @@ def from_spec(arg, spec):
     if unknown:
         raise StimulusError("stimulus %r: unknown option(s) %s (known: %s)"
                             % (spec, ", ".join(sorted(unknown)), ", ".join(OPTIONS)))
-    if "terrain" in opts:
-        opts["terrain"] = str(opts["terrain"])
+    for key in ("terrain", "camera", "acoustics"):
+        if key in opts:
+            opts[key] = str(opts[key])
+    from tools.virtual_paw import camera, microphone
+    for key, presets in (("camera", camera.PRESETS), ("acoustics", microphone.ACOUSTICS)):
+        if opts.get(key, "default") not in presets:
+            raise StimulusError("stimulus %r: unknown %s preset %r (known: %s)"
+                                % (spec, key, opts[key], ", ".join(presets)))
     from tools.virtual_paw.stimulus import make
     return make(**opts)
 

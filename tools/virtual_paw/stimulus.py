@@ -1,11 +1,15 @@
 """The emulator's ``virtual:walk`` stimulus: camera frames and microphone audio of a walk.
 
-``host_emulator.stimulus`` builds it with ``make(unit=U, seed=S, terrain=NAME|mixed)`` and then
-asks for frames at 43 FPS and audio in 512-sample blocks on the device's virtual clock. The
+``host_emulator.stimulus`` builds it with ``make(unit=U, seed=S, terrain=NAME|mixed,
+camera=P, acoustics=P)`` and then asks for frames at 43 FPS and audio in 512-sample blocks on
+the device's virtual clock. ``camera`` is a preset of :data:`tools.virtual_paw.camera.PRESETS`
+(the sensor's noise gain), ``acoustics`` one of
+:data:`tools.virtual_paw.microphone.ACOUSTICS` ("paper": ``microphone.CALIBRATED``, as the
+dataset generator applies it); the defaults are the shipped paw's, the walk as before. The
 camera, the microphone and the ground truth all follow one :class:`tools.virtual_paw.gait.Gait`,
 so the footstep the camera sees and the impact the microphone hears happen together.
-Everything is deterministic for (unit, seed, terrain) and generated lazily, so a run can last
-any length of device time.
+Everything is deterministic for (unit, seed, terrain, camera, acoustics) and generated
+lazily, so a run can last any length of device time.
 """
 import bisect
 
@@ -26,11 +30,12 @@ def _us_to_sample(t_us):
 class Stimulus:
     """Frames, audio and ground truth of one walk (see :func:`make`)."""
 
-    def __init__(self, unit=0, seed=0, terrain="mixed"):
+    def __init__(self, unit=0, seed=0, terrain="mixed", camera="default", acoustics="default"):
         self.unit, self.seed, self.terrain = int(unit), int(seed), terrain
-        self.camera = Camera(self.unit)
+        self.camera = Camera(self.unit, preset=camera)
         self.gait = Gait(self.seed, terrain)
-        self.microphone = Stream(self.seed, self._events, gain=self.camera.unit.mic_gain)
+        self.microphone = Stream(self.seed, self._events, gain=self.camera.unit.mic_gain,
+                                 acoustics=acoustics)
         self._first, self._t, self._rows = 0, [], []
         self._streams = Streams((self.seed, 1))
         self._event_t, self._event_list = [], []
@@ -103,6 +108,6 @@ class Stimulus:
         return [(t, terrain) for t, terrain, _ in self.gait.touchdowns(self.gait.horizon_us())]
 
 
-def make(unit=0, seed=0, terrain="mixed"):
-    """The ``virtual:walk[,unit=U,seed=S,terrain=NAME|mixed]`` stimulus."""
-    return Stimulus(unit, seed, terrain)
+def make(unit=0, seed=0, terrain="mixed", camera="default", acoustics="default"):
+    """The ``virtual:walk[,unit=U,seed=S,terrain=NAME|mixed,camera=P,acoustics=P]`` stimulus."""
+    return Stimulus(unit, seed, terrain, camera, acoustics)
