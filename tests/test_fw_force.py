@@ -15,6 +15,7 @@ features scaled by the sidecar's output scaling (test_fw_tile_flow_run.py does t
 a fixture model of the same shape).
 """
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -104,7 +105,13 @@ def _shipped_run(profile, tare_at, seconds=2.6):
             return out
         est.estimate = wrapped
 
-    busy, kind, notes, dropped, audio = bench.frame_costs(profile, seconds, setup=setup)
+    import tempfile
+    from tests.test_fw_tile_flow_run import still_models
+    with tempfile.TemporaryDirectory(prefix="paw-force-") as tmp:
+        models = Path(tmp) / "models"       # the shipped models, every take frame still
+        shutil.copytree(REPO / "models", models)
+        busy, kind, notes, dropped, audio = bench.frame_costs(
+            profile, seconds, setup=setup, models=still_models(str(models)))
     assert dropped == 0 and audio == 0
     assert "force: trained model models/force.tflite" in notes, notes
     return calls
@@ -127,17 +134,19 @@ def test_the_shipped_tile_flow_model_gets_the_numpy_features_and_sends_tflm_forc
     forces = np.array([c[2] for c in calls])
     ready = [c[3] for c in calls]
     assert vectors.shape[1] == inp["shape"][1]
-    for first, last in ((0, tare_at), (tare_at, len(calls))):
+    assert not np.any(vectors[:k])              # boot: zero until the reference is taken
+    assert not np.any(vectors[tare_at + k - 1])     # a take's last frame: zero
+    for first, last in ((0, tare_at + k - 1), (tare_at, len(calls))):
         assert ready[first:first + k] == [False] * (k - 1) + [True]
-        assert not np.any(vectors[first:first + k])        # zero while the reference is taken
         mean = (frames[first:first + k].astype(np.int64).sum(axis=0) + k // 2) // k
         prep = numpy_flow.prepare(mean.astype(np.uint8),
                                   tiles=tuple(inp["tile_flow"]["tiles"]),
                                   margin=inp["tile_flow"]["margin"])
+        start = k if first == 0 else tare_at + k    # the old reference in use while a take runs
         want = np.array([numpy_flow.features(*numpy_flow.single(f, prep))
-                         for f in frames[first + k:last]])
+                         for f in frames[start:last]])
         assert np.max(np.abs(want)) > 0.05
-        np.testing.assert_allclose(vectors[first + k:last], want, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(vectors[start:last], want, rtol=1e-4, atol=1e-5)
     scaling = contract["output"]["scaling"]
     lo, hi = np.array(scaling["min"]), np.array(scaling["max"])
     y = TFLM((REPO / "models" / contract["model"]).read_bytes()).predict(

@@ -2,8 +2,8 @@
 
 The firmware's in-place difference (two saturating image operations on images made at boot)
 must equal the host function training uses (tools/train/reference.py) pixel for pixel, on every
-profile, during the capture and after it; the sidecar field is checked with one-line errors;
-ForceEstimator applies it before the model.
+profile, once the reference is taken (before: the offset, a zero difference); the sidecar field
+is checked with one-line errors; ForceEstimator applies it before the model.
 """
 import copy
 import json
@@ -27,24 +27,26 @@ def _image(device, pixels):
 
 
 @pytest.mark.parametrize("profile", list(PROFILES))
-def test_difference_equals_the_host_function_during_and_after_capture(profile):
+def test_difference_equals_the_host_function_after_capture_and_is_the_offset_during(profile):
     from host_emulator.openmv import image
     dev = runtime.Device(profile)
     ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
     rng = np.random.default_rng(1)
-    # bright and dark references, differences beyond +-128 (clamped) included
+    # bright and dark references, differences beyond +-128 (clamped) included; any frame is
+    # still under still = 255 (the take's check: tests/test_fw_take.py)
     frames = rng.integers(0, 256, (7, 30, 45)).astype(np.int32)
     frames[:4, :10] = rng.integers(200, 256, (4, 10, 45))
     frames[:4, 10:20] = rng.integers(0, 40, (4, 10, 45))
-    ref = ref_mod.Reference({"frames": 4, "offset": 128}, 45, 30)
+    ref = ref_mod.Reference({"frames": 4, "offset": 128, "still": 255}, 45, 30)
+    mean = (frames[:4].sum(axis=0) + 2) // 4
     for k in range(7):
         img = _image(dev, frames[k])
         out = ref.apply(img)
         assert out is img
         got = image.pixels(img).astype(np.int32)
-        n = min(k + 1, 4)
-        mean = (frames[:n].sum(axis=0) + n // 2) // n
-        want = np.clip(frames[k] - mean + 128, 0, 255)
+        # before the boot take completes: the offset (zero difference); its last frame and
+        # after: the difference from the mean of the four
+        want = np.clip(frames[k] - mean + 128, 0, 255) if k >= 3 else np.full_like(got, 128)
         assert np.array_equal(got, want), (profile, k)
         assert ref.ready() == (k >= 3)
     x = frames[4:] * np.float32(1 / 255.0)

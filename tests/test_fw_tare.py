@@ -1,8 +1,9 @@
-"""The tare (REQ_TARE) in the firmware's parts under the emulator: ``Reference.restart`` makes
-the next K frames the reference (not the boot frames), ``ForceEstimator.tare`` /
-``reference_ready``, a model without a reference unchanged by a tare, and the taking frame's
-device time (whole-array operations: the per-pixel loop took 11.2 ms of the 23 ms frame).
-The whole firmware answering the request: tests/test_fw_tare_app.py."""
+"""The tare (REQ_TARE) in the firmware's parts under the emulator: ``Reference.tare`` makes
+the next still frames the reference (not the boot frames), the old one in use meanwhile,
+``ForceEstimator.tare`` / ``reference_ready`` / ``reference_state``, a model without a
+reference unchanged by a tare, and the take frame's device time (whole-array operations: the
+per-pixel loop took 11.2 ms of the 23 ms frame). The take itself: tests/test_fw_take.py; the
+whole firmware answering the request: tests/test_fw_tare_app.py."""
 from pathlib import Path
 
 import numpy as np
@@ -26,73 +27,85 @@ def _pixels(img):
     return image.pixels(img).astype(np.int32)
 
 
-def _want(frames, k, n_ref):
-    """The difference of frame k from the mean of the reference frames so far (as at boot)."""
-    n = min(k + 1, n_ref)
-    mean = (frames[:n].sum(axis=0) + n // 2) // n
-    return np.clip(frames[k] - mean + 128, 0, 255)
+def _mean(frames):
+    n = len(frames)
+    return (np.sum(frames, axis=0) + n // 2) // n
 
 
 @pytest.mark.parametrize("profile", list(PROFILES))
-def test_after_restart_the_next_frames_are_the_reference_not_the_boot_frames(profile):
+def test_after_a_tare_the_next_still_frames_are_the_reference_not_the_boot_frames(profile):
     dev = runtime.Device(profile)
     runtime.set_device(dev)
     ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
     rng = np.random.default_rng(5)
-    boot = rng.integers(0, 256, (4, 30, 45)).astype(np.int32)
-    swing = rng.integers(0, 256, (9, 30, 45)).astype(np.int32)
-    swing[:5, :8] = rng.integers(210, 256, (5, 8, 45))     # far from the boot frames there
+    boot = rng.integers(20, 236, (30, 45)).astype(np.int32)
+    swing = rng.integers(20, 236, (30, 45)).astype(np.int32)
+    swing[:8] = rng.integers(210, 256, (8, 45))         # far from the boot frames there
+    noise = rng.integers(-2, 3, (9, 30, 45))            # RMS < 2 DN: still frames
+    boots = np.clip(boot + noise[:5], 0, 255)
+    swings = np.clip(swing + noise, 0, 255)
     ref = ref_mod.Reference({"frames": 5, "offset": 128}, 45, 30)
     for k in range(4):
-        ref.apply(_image(boot[k]))
+        assert np.all(_pixels(_run(ref, boots[k])) == 128)     # boot: the offset
     assert not ref.ready()
-    ref.apply(_image(boot[0]))          # the boot reference's 5th frame
+    _run(ref, boots[4])                 # the boot reference's 5th frame
     assert ref.ready()
-    ref.restart()
+    old = _mean(boots)
+    ref.tare()
     assert not ref.ready()
     for k in range(9):
-        img = _image(swing[k])
-        ref.apply(img)
-        assert np.array_equal(_pixels(img), _want(swing, k, 5)), (profile, k)
+        got = _pixels(_run(ref, swings[k]))
+        r = old if k < 4 else _mean(swings[:5])     # the old one until the take completes
+        assert np.array_equal(got, np.clip(swings[k] - r + 128, 0, 255)), (profile, k)
         assert ref.ready() == (k >= 4)
 
 
-def test_a_restart_while_taking_starts_again():
+def _run(ref, pixels):
+    img = _image(pixels)
+    ref.apply(img)
+    return img
+
+
+def test_a_tare_while_a_take_runs_changes_nothing():
     dev = runtime.Device("4.4")
     runtime.set_device(dev)
     ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
     rng = np.random.default_rng(6)
-    frames = rng.integers(0, 256, (6, 30, 45)).astype(np.int32)
+    base = rng.integers(20, 236, (30, 45)).astype(np.int32)
+    frames = base + rng.integers(-2, 3, (3, 30, 45))
     ref = ref_mod.Reference({"frames": 3, "offset": 128}, 45, 30)
-    ref.apply(_image(frames[0]))
-    ref.apply(_image(frames[1]))
-    ref.restart()
-    for k in range(2, 6):
-        img = _image(frames[k])
-        ref.apply(img)
-        assert np.array_equal(_pixels(img), _want(frames[2:], k - 2, 3)), k
+    _run(ref, frames[0])
+    _run(ref, frames[1])
+    ref.tare()                          # the boot take runs: its two frames kept
+    _run(ref, frames[2])
     assert ref.ready()
+    assert np.array_equal(_pixels(_run(ref, base)), np.clip(base - _mean(frames) + 128, 0, 255))
 
 
 @pytest.mark.parametrize("profile", ["4.4", "5.0"])
 def test_a_taking_frame_fits_the_frame_with_room(profile):
-    """Device time of one taking frame of the 45x30 reference (K = 8), central costs: the old
-    per-pixel loop took 11,201 / 11,295 us on 4.4 / 5.0; whole-array operations 882 / 921."""
+    """Device time of the take frames of the 45x30 reference (K = 8, still frames), central
+    costs: the old per-pixel loop took 11,201 / 11,295 us a frame on 4.4 / 5.0, whole-array
+    operations 882 / 921 (the mean rebuilt every frame); the take of v2: the anchor 265 / 287,
+    a checked frame 392 / 431, the last (check and mean) 1,198 / 1,275."""
     dev = runtime.Device(profile)
     runtime.set_device(dev)
     board = boardlib.board(BOARD, dev)
     ref_mod = board.module("reference")
     ref = ref_mod.Reference({"frames": 8, "offset": 128}, 45, 30)
     rng = np.random.default_rng(0)
+    base = rng.integers(20, 236, (30, 45))
     spent = []
     with boardlib.accounting(dev, board):
         for _ in range(10):
-            img = _image(rng.integers(0, 256, (30, 45)))
+            img = _image(base + rng.integers(-2, 3, (30, 45)))     # still frames
             t0 = dev.now_us()
             ref.apply(img)
             spent.append(dev.now_us() - t0)
+    assert ref.ready()
     taking, taken = spent[:8], spent[8:]
-    assert max(taking) < 1200, taking          # 882 / 921 us
+    assert max(taking[:7]) < 500, taking        # 392 / 431 us
+    assert taking[7] < 1400, taking             # 1,198 / 1,275 us
     assert max(taken) < 100, taken              # two image operations
 
 
@@ -105,9 +118,10 @@ def test_nothing_is_allocated_per_frame_once_a_retaken_reference_is_complete(pro
     img = _image(np.full((30, 45), 77))
     for _ in range(2):
         ref.apply(img)
-    ref.restart()
+    ref.tare()
     for _ in range(2):
         ref.apply(img)
+    assert ref.ready()
     before = dev.heap.used
     for _ in range(50):
         ref.apply(img)
@@ -146,15 +160,17 @@ def test_the_estimator_tare_retakes_its_reference(profile):
     assert est.reference_ready() is False
     for _ in range(2):                  # the boot reference: under load (level 150)
         assert tuple(est.estimate(_frame(150))) == (128, 128, 128)
-    assert est.reference_ready() is True
+    assert est.reference_ready() is True and est.reference_state() == 2     # REF_READY
     assert round(est.estimate(_frame(100))[0]) == 78          # 100 - 150 + 128
     assert est.tare() is True
-    assert est.reference_ready() is False
-    assert tuple(est.estimate(_frame(100))) == (128, 128, 128)   # taking: against its mean
-    assert tuple(est.estimate(_frame(100))) == (128, 128, 128)
+    assert est.reference_ready() is False and est.reference_state() == 1   # REF_TAKING
+    assert round(est.estimate(_frame(100))[0]) == 78          # the take's anchor: the old one
+    assert round(est.estimate(_frame(120))[0]) == 98          # moved: left out, the take waits
+    assert est.reference_state() == 3                         # REF_WAITING
+    assert est.tare() is True                                 # resumed
+    assert tuple(est.estimate(_frame(101))) == (128, 128, 128)   # still: the new one at once
     assert est.reference_ready() is True
-    assert round(est.estimate(_frame(110))[0]) == 138         # 110 - 100 + 128: the new one
-
+    assert round(est.estimate(_frame(110))[0]) == 137         # 110 - 101 + 128
 
 def test_a_tare_without_a_reference_changes_nothing():
     dev = runtime.Device("4.4")
@@ -165,6 +181,7 @@ def test_a_tare_without_a_reference_changes_nothing():
     assert round(est.estimate(_frame(90))[0]) == 90
     assert est.tare() is False
     assert est.reference is None and est.reference_ready() is None
+    assert est.reference_state() is None
     assert round(est.estimate(_frame(90))[0]) == 90
 
 
@@ -177,7 +194,7 @@ ref = reference.Reference({"frames": 3, "offset": 128}, 45, 30)
 ready = []
 for k in range(7):
     if k == 3:
-        ref.restart()
+        ref.tare()
     ref.apply(image.Image(45, 30, image.GRAYSCALE))
     ready.append(ref.ready())
 u = np.zeros(4, dtype=np.uint8)

@@ -1,8 +1,9 @@
 """REQ_TARE through the whole firmware under the emulator (profile 4.4): the request decoded and
 acted on, the answer and the reference fields of the status (absent until a tare, so older
 hosts get the status they know), a tare without a reference harmless and visible, no frame
-without its force message, and the virtual walk's host sending the tare inside a swing: the K
-frames the firmware takes as its reference are all unloaded by the stimulus's truth.
+without its force message, a take of moving frames waiting (``waiting`` in the status), and
+the virtual walk's host sending the tare in swing: the K still frames of the take that
+completes are all unloaded by the stimulus's truth.
 
 Each test stages its force model explicitly (``_models``): ``"tile_flow"`` is the shipped one
 (models/force.*, input.kind "tile_flow", a reference of K = 8 frames), ``"pixels"`` the pixel
@@ -24,19 +25,20 @@ REPO = Path(__file__).resolve().parents[1]
 FRAME_US = 1e6 / 43
 K = 8
 
-# the firmware itself says which frames it takes into the reference (the camera's frame time):
-# the pixel estimator's Reference._take, the tile-flow estimator's TileFlow.take
+# the firmware itself says which frames it adds to a take of the reference (the camera's frame
+# time): take.Take.add of the estimator's take (pixels: Reference._take, tile flow:
+# TileFlow._take), called by Take.offer for the anchor and every still frame
 LOGGED = """import sys
 sys.path.append("lib")
 import app
 a = app.App()
 ref = getattr(a.force, "reference", None) or a.force.flow
-name = "_take" if hasattr(ref, "_take") else "take"
-take = getattr(ref, name)
-def logged(img):
+t = ref._take
+add = t.add
+def logged(px):
     print("REF %d" % a.camera.last_frame)
-    take(img)
-setattr(ref, name, logged)
+    return add(px)
+t.add = logged
 a.run()
 """
 
@@ -49,7 +51,7 @@ WITH_REFERENCE = [("tile_flow", None), ("pixels", True)]
 def _models(tmp, kind=SHIPPED, reference=None):
     """A models folder with one force model: ``kind`` "tile_flow" (the shipped models/force.*)
     or "pixels" (models/pixels/force.*); ``reference`` True gives the pixel model
-    ``input.reference`` of K frames, None keeps the sidecar as it is."""
+    ``input.reference`` of K frames (still 8 DN), None keeps the sidecar as it is."""
     src = MODEL_DIRS[kind]
     out = tmp / "models"
     out.mkdir()
@@ -57,7 +59,9 @@ def _models(tmp, kind=SHIPPED, reference=None):
     assert side["input"].get("kind", "pixels") == kind, (src, side["input"].get("kind"))
     if reference:
         assert kind == "pixels", "only the pixel model takes a reference from the test"
-        side["input"]["reference"] = {"frames": K, "offset": 128}
+        # still 8 DN: its nearest-neighbour 45x30 frames keep the camera's noise, 3.3-4.7 DN
+        # RMS between two unloaded frames of the virtual paw (area 60x40: 1-3.4)
+        side["input"]["reference"] = {"frames": K, "offset": 128, "still": 8.0}
     (out / "force.json").write_text(json.dumps(side))
     shutil.copy(src / side["model"], out / side["model"])
     return str(out)
@@ -90,8 +94,11 @@ def _ref_frames(out):
 
 @pytest.mark.parametrize("kind, reference", WITH_REFERENCE)
 def test_a_tare_retakes_the_reference_and_the_status_says_so(tmp_path, capsys, kind, reference):
+    """On still frames (a constant scene: every frame of a take is still) the boot take is the
+    first K frames, and a tare's the K after its request."""
     flash = _flash(tmp_path, kind, reference, logged=True)
-    result, rec, _ = emulate.run("4.4", seconds=3.2, flash=flash, rx=_tare_at(1_500_000))
+    result, rec, _ = emulate.run("4.4", seconds=3.2, flash=flash, rx=_tare_at(1_500_000),
+                                 stimulus="constant:120")
     assert result.error is None
     taken = _ref_frames(capsys.readouterr().out)
     # the boot reference (its first frames), then K more after the request, none between
@@ -111,6 +118,34 @@ def test_a_tare_retakes_the_reference_and_the_status_says_so(tmp_path, capsys, k
     # never dark: a force message for every frame around the tare
     near = np.diff([t for t in forces if 1_300_000 <= t <= 2_000_000])
     assert result.summary["frames_dropped"] == 0 and near.max() < 1.5 * FRAME_US
+
+
+@pytest.mark.parametrize("kind, reference", WITH_REFERENCE)
+def test_a_take_of_moving_frames_waits_and_the_status_says_waiting(tmp_path, capsys, kind,
+                                                                   reference):
+    """Frames that alternate between two scenes 60 DN apart: every take stops at its second
+    frame (not still against the anchor) and waits; a tare resumes it (``taking``), and the
+    status after the next moved frame says ``waiting``."""
+    from PIL import Image
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    for name, level in (("a.png", 100), ("b.png", 160)):
+        Image.fromarray(np.full((160, 240), level, np.uint8)).save(scenes / name)
+    flash = _flash(tmp_path, kind, reference, logged=True)
+    result, rec, _ = emulate.run("4.4", seconds=3.8, flash=flash,
+                                 rx=_tare_at(1_500_000) + _tare_at(1_800_000),
+                                 stimulus="png:%s" % scenes)
+    assert result.error is None
+    taken = _ref_frames(capsys.readouterr().out)
+    # the boot anchor, then one frame after each tare: a start-over on the moved first frame
+    # after a resume, or the still one added (the scenes alternate frame by frame)
+    assert len(taken) == 3 and taken[0] < 1_500_000 < taken[1] < 1_800_000 < taken[2]
+    status = rec.of("status")
+    answers = [m for m in status if m.t_device_us >= 1_500_000][:2]
+    assert [(m.reference, m.tares) for m in answers] == [("taking", 1), ("taking", 2)]
+    later = [m for m in status if m.t_device_us > taken[2] + 2 * FRAME_US]
+    assert later and all(m.reference == "waiting" and m.tares == 2 for m in later)
+    assert status[-1].loop_errors == 0 and status[-1].faults == 0
 
 
 def test_before_any_tare_the_status_is_the_old_layout_byte_for_byte(tmp_path):
@@ -155,20 +190,28 @@ def test_a_tare_without_a_reference_is_harmless_and_answered_none(tmp_path, kind
 @pytest.mark.parametrize("kind, reference", WITH_REFERENCE)
 def test_the_walk_host_tares_in_a_swing_and_the_reference_frames_are_unloaded(tmp_path, capsys,
                                                                                 kind, reference):
+    """The robot's tares in swing (``emulate.SwingTare``): the take that completes is K frames
+    of the foot in the air, whatever the boot take held (this walk loads the paw at boot)."""
     flash = _flash(tmp_path, kind, reference, logged=True)
-    result, rec, _ = emulate.run("4.4", seconds=3.0, flash=flash, tare=K,
+    result, rec, _ = emulate.run("4.4", seconds=4.0, flash=flash, tare=K,
                                  stimulus="virtual:walk,unit=0,seed=0")
     assert result.error is None
-    taken = _ref_frames(capsys.readouterr().out)
-    assert len(taken) == 2 * K
-    sent, (lift, down) = rec.tare.sent_us, rec.tare.swing
+    taken = np.array(_ref_frames(capsys.readouterr().out), np.float64)
+    sent = rec.tare.sent_us
     hello = rec.of("hello")[0].t_device_us
-    assert hello < lift < sent < taken[K] and taken[-1] < down
+    assert hello < sent
     gait = result.device.stimulus.gait
-    poses, stance = gait.pose(np.array(taken, np.float64))
-    assert not stance[K:].any() and np.all(poses[K:, :3] == 0.0)     # the tare's: unloaded
-    assert stance[:K].any()             # the boot reference's: under load on this walk
-    answer = [m for m in rec.of("status") if m.tares == 1]
+    status = rec.of("status")
+    ready = [m.t_device_us for m in status if m.tares and m.reference == "ready"]
+    assert ready, [(m.reference, m.tares) for m in status]
+    # the completed take: the last K frames added before the status said ready
+    final = taken[taken < ready[0]][-K:]
+    assert len(final) == K and final[0] > sent
+    poses, stance = gait.pose(final)
+    assert not stance.any() and np.all(poses[:, :3] == 0.0)     # the tare's: unloaded
+    _, boot = gait.pose(taken[taken < sent])
+    assert boot.any()                   # the boot take's: under load on this walk
+    answer = [m for m in status if m.tares == 1]
     assert answer and answer[0].reference == "taking"
 
 

@@ -4,8 +4,10 @@ virtual walk with ``tests/data/tile_flow_force.tflite`` (96-64-64-3, fixed weigh
 (what the model got) must equal ``tools/train/tile_flow.single`` (numpy) on the frame the
 firmware resized, against the integer mean of the first K frames, and each force the model's
 output (TFLM on the host) scaled by ``output.scaling``; a tare in mid-walk makes the next K
-frames the reference (features zero meanwhile)."""
+frames the reference (the sidecar's ``still`` at 255 here: every frame is still), the old one
+in use meanwhile."""
 import hashlib
+import json
 import os
 
 import numpy as np
@@ -19,6 +21,19 @@ from tools.train import tile_flow as numpy_flow
 PROFILES = ("4.4", "4.6", "5.0")
 K = 8
 TARE_AT = 40            # the estimate call at which the host-side hook sends the tare
+
+
+def still_models(models):
+    """``models`` with the force sidecar's ``input.reference.still`` at 255 DN: every frame of
+    a take is still, so the takes are the K frames after boot and after the tare (the take's
+    stillness: tests/test_fw_take.py, tests/test_fw_tare_app.py); returns the folder."""
+    path = os.path.join(models, "force.json")
+    with open(path) as f:
+        side = json.load(f)
+    side["input"]["reference"]["still"] = 255
+    with open(path, "w") as f:
+        json.dump(side, f)
+    return models
 
 
 def run(profile, seconds=2.6):
@@ -43,7 +58,7 @@ def run(profile, seconds=2.6):
 
     import tempfile
     with tempfile.TemporaryDirectory(prefix="paw-tf-run-") as tmp:
-        models = tfb.stage_models(os.path.join(tmp, "models"), frames=K)
+        models = still_models(tfb.stage_models(os.path.join(tmp, "models"), frames=K))
         busy, kind, notes, dropped, audio = bench.frame_costs(profile, seconds, models=models,
                                                               setup=setup)
     assert dropped == 0 and audio == 0
@@ -83,20 +98,22 @@ def test_the_firmware_feeds_the_model_the_numpy_features_and_sends_its_forces(pr
     vectors = np.array([c[1] for c in calls])
     forces = np.array([c[2] for c in calls])
     ready = [c[3] for c in calls]
-    # boot: the first K frames are the reference, their features zero
+    # boot: the first K frames are the reference, their features zero (no reference yet)
     assert ready[:K] == [False] * (K - 1) + [True]
     assert not np.any(vectors[:K])
-    # the tare: the next K frames are the reference again, zero meanwhile
+    # the tare: the next K frames are the reference again; the boot one in use meanwhile,
+    # the take's last frame zero
     assert ready[TARE_AT:TARE_AT + K] == [False] * (K - 1) + [True]
-    assert not np.any(vectors[TARE_AT:TARE_AT + K])
+    assert not np.any(vectors[TARE_AT + K - 1])
     assert all(ready[K:TARE_AT]) and all(ready[TARE_AT + K:])
-    for first, last in ((0, TARE_AT), (TARE_AT, len(calls))):
-        mean = ((frames[first:first + K].astype(np.int64).sum(axis=0) + K // 2) // K)
+    for first, last in ((K, TARE_AT + K - 1), (TARE_AT + K, len(calls))):
+        take = frames[first - K:first] if first == K else frames[TARE_AT:TARE_AT + K]
+        mean = (take.astype(np.int64).sum(axis=0) + K // 2) // K
         prep = numpy_flow.prepare(mean.astype(np.uint8), tiles=(6, 8), margin=2)
         want = np.array([numpy_flow.features(*numpy_flow.single(f, prep))
-                         for f in frames[first + K:last]])
+                         for f in frames[first:last]])
         assert np.max(np.abs(want)) > 0.05          # the walk's loads move the dots
-        np.testing.assert_allclose(vectors[first + K:last], want, rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(vectors[first:last], want, rtol=1e-4, atol=1e-5)
     # the forces: the model's outputs on what it got, scaled as output.scaling says
     side = tfb.sidecar(b"")["output"]["scaling"]
     lo, hi = np.array(side["min"]), np.array(side["max"])
@@ -116,7 +133,8 @@ def test_req_tare_retakes_the_tile_flow_reference_and_the_status_says_so(profile
     emulate.stage(str(flash), models=tfb.stage_models(str(tmp_path / "models"), frames=K))
     t_tare = 1_500_000
     result, rec, _ = emulate.run(profile, seconds=2.6, flash=str(flash),
-                                 rx=[(t_tare, request_frame(P.REQ_TARE, 0)[0])])
+                                 rx=[(t_tare, request_frame(P.REQ_TARE, 0)[0])],
+                                 stimulus="constant:120")   # still: the take completes
     assert result.error is None
     status = rec.of("status")
     answer = [m for m in status if m.t_device_us >= t_tare][0]

@@ -2,7 +2,8 @@
 
     est = ForceEstimator(contract, model)
     fx, fy, fz = est.estimate(sensor.snapshot())
-    est.tare()                  # REQ_TARE: a model with input.reference retakes it
+    est.tare()                  # REQ_TARE: a model with input.reference takes it anew
+    est.reference_state()       # None, or protocol.REF_TAKING / REF_WAITING / REF_READY
 
 ``prepare(img, contract)`` is the one resize: the firmware uses it and the training pipeline
 runs it on the host through ``host_emulator.boardlib``, so training inputs equal deployed
@@ -75,18 +76,27 @@ class ForceEstimator:
             self.reference = reference.Reference(spec, self.width, self.height)
 
     def tare(self):
-        """Take the reference again over the next frames (the robot asks in swing, the paw
-        unloaded); False, and nothing changes, for a model without a reference."""
+        """REQ_TARE: a take of the reference (``Reference.tare``: begin one, resume a waiting
+        one; the old reference in use until it completes); False, and nothing changes, for a
+        model without a reference."""
         if self.reference is None:
             return False
-        self.reference.restart()
+        self.reference.tare()
         return True
 
     def reference_ready(self):
-        """None for a model without a reference, else whether the current one is complete."""
+        """None for a model without a reference, else whether one is in use with no take in
+        progress."""
         if self.reference is None:
             return None
         return self.reference.ready()
+
+    def reference_state(self):
+        """None for a model without a reference, else the take's ``protocol.REF_TAKING`` /
+        ``REF_WAITING`` / ``REF_READY``."""
+        if self.reference is None:
+            return None
+        return self.reference.state()
 
     def estimate(self, img):
         """[fx, fy, fz] in N: ``self.out``, the same list every call (no allocation per

@@ -9,14 +9,18 @@ camera pose largely cancel (docs/model_contract.md, docs/training.md)::
     ref = Reference({"frames": 8, "offset": 128}, 45, 30)
     ref.apply(img)      # img: grayscale, already shrunk to 45x30; changed in place
 
-The first ``frames`` frames after boot are the reference, and again the first ``frames`` after
-``restart()`` (a tare, REQ_TARE: the robot asks with the foot in the air, in swing; at boot the
-foot may be in stance). While they are being taken each frame is also used against the mean so
-far, so the model sees a near-zero difference and reports its unloaded output. A taking frame
-is whole-array work: the 16-bit sums in ulab (uint16 ``+=`` of the frame's view), the mean as
+The reference is the rounded mean of a *take* of ``frames`` still frames (``take.Take``: its
+first frame the anchor, a frame added only when its RMS difference to it is at most
+``input.reference.still``; one that is not makes the take wait for the next tare). A take
+begins at boot and at ``tare()`` (REQ_TARE: the robot asks with the foot in the air, in
+swing), resumes a waiting one, or changes nothing while one runs. The reference in use stays
+in use while a take runs or waits; the take's last frame replaces it at once. Before the first
+take completes (boot) every frame becomes the offset: the model sees a zero difference and
+reports its unloaded output (``lo`` all 255, ``hi`` all offset). A take frame is whole-array
+ulab work (the stillness check and the 16-bit sums, ``take.py``); the last one makes the mean,
 C ``round()`` of the float ``sum / k`` written into ``lo``'s pixels, then the two saturated
-halves by image operations; about 0.9 ms on the board's cost model, where a per-pixel Python
-loop took 11 ms (docs/firmware.md "The tare"). After that every frame becomes, in place,
+halves by image operations (docs/firmware.md "The tare"), where a per-pixel Python loop took
+11 ms. After that every frame becomes, in place,
 
     clamp(pixel - reference + offset, 0, 255)
 
@@ -32,6 +36,8 @@ The training pipeline computes the same function on the host (``tools/train/refe
 """
 import image
 from ulab import numpy as np
+
+import take as takes
 
 MAX_FRAMES = 64         # sums of up to 64 frames of 0..255 fit the 16-bit sums
 
@@ -49,57 +55,59 @@ class Reference:
         # ulab views of their pixels, made once (headers only: the images own the memory)
         self._lo = np.frombuffer(self.lo.bytearray(), dtype=np.uint8)
         self._hi = np.frombuffer(self.hi.bytearray(), dtype=np.uint8)
-        self._sum = None        # 16-bit sums while a reference is being taken, else None
-        self._mean = None       # their float quotient (made once per reference, not per frame)
-        self.taken = 0
-        self.restart()
+        self._take = takes.Take(spec, width * height, floats=True)
+        self._lo[:] = 255               # no reference yet: every frame becomes the offset
+        self._hi[:] = self.offset
+        self.busy = True                # a take is running: the next frame is a take frame
 
     def ready(self):
-        return self.taken >= self.frames
+        """A reference is in use and no take is in progress."""
+        return self._take.state == takes.READY
 
-    def restart(self):
-        """The next ``frames`` frames become the reference (a tare, the foot in the air); while
-        they are taken each one is used against the mean so far, as at boot. The old reference
-        stays in use until the first of them arrives."""
-        if self._sum is None:
-            n = self.width * self.height
-            self._sum = np.zeros(n, dtype=np.uint16)
-            self._mean = np.zeros(n, dtype=np.float)
-        else:
-            self._sum -= self._sum      # a tare while one is being taken: start again
-        self.taken = 0
+    def state(self):
+        """The take's state: ``protocol.REF_TAKING`` / ``REF_WAITING`` / ``REF_READY``."""
+        return self._take.state
+
+    def tare(self):
+        """REQ_TARE (``take.Take.request``): begin a take, resume a waiting one, or nothing
+        while one runs; the reference in use stays in use until the take completes."""
+        t = self._take
+        t.request()
+        self.busy = t.state == takes.TAKING
 
     def apply(self, img):
         """Turn ``img`` (grayscale, ``width`` x ``height``) into its difference from the
         reference, in place; return it."""
-        if self.taken < self.frames:
-            self._take(img)
+        if self.busy:
+            self._step(img)
         img.sub(self.lo)
         img.add(self.hi)
         return img
 
-    def _take(self, img):
-        """Add one frame to the reference and rebuild ``lo`` / ``hi`` from the mean so far, in
-        whole-array operations (the per-pixel Python loop took 11.2 ms of a 23 ms frame)."""
+    def _step(self, img):
+        """A take frame: checked and added (``take.Take.offer``); on the take's last frame
+        ``lo`` / ``hi`` from the new mean, in whole-array operations (the per-pixel Python
+        loop took 11.2 ms of a 23 ms frame)."""
         if img.width() != self.width or img.height() != self.height:
             raise ValueError("reference: frame %dx%d, wanted %dx%d"
                              % (img.width(), img.height(), self.width, self.height))
-        s = self._sum
-        s += np.frombuffer(img.bytearray(), dtype=np.uint8)    # in place, uint16
-        self.taken += 1
-        k = self.taken
+        t = self._take
+        done = t.offer(np.frombuffer(img.bytearray(), dtype=np.uint8))
+        self.busy = t.state == takes.TAKING
+        if not done:
+            return
+        k = t.n
         # the mean: C round() of the float32 s / k (ndarray_copy_view_convert_type), which is
         # (s + k // 2) // k exactly: a tie is q + 1/2, exact in float32; any other quotient is
         # 1/128 or more from one, far beyond float32's error at 255. The quotient in place in
-        # its own buffer: the assignment's uint8 copy is the frame's one allocation of pixels
-        m = self._mean
-        m -= m                  # -= and += in place on every port (the unix port's
-        m += s                  # stand-ins make a new array for *= and /=)
-        m /= k
+        # the take's float view (its bytes held the check's squares: zeroed first); the
+        # assignment's uint8 copy is the completion's one allocation of pixels
+        t.clear_floats()
+        m = t.floats
+        m += t.sums             # += in place on every port (the unix port's stand-ins
+        m /= k                  # make a new array for *= and /=: bound to m here)
         self._lo[:] = m
         self._hi[:] = self.offset
         self.hi.sub(self.lo)            # hi = max(offset - mean, 0), saturating
         self.lo.add(self.hi)            # lo = max(mean, offset) (at most 255)
         self._lo -= self.offset         # lo = max(mean - offset, 0), in place, uint8
-        if k >= self.frames:
-            self._sum = self._mean = None

@@ -4,7 +4,7 @@
     st = Status(link, faults, tasks, camera, mic, idle, 1000000, cause)
     st.hello()                          # at boot and on REQ_HELLO
     st.send(time.ticks_us())            # when st.t is st.period behind, and on REQ_STATUS
-    st.tare(time.ticks_us())            # REQ_TARE: st.force retakes its reference; a status
+    st.tare(time.ticks_us())            # REQ_TARE: st.force takes its reference anew; a status
 
 A failing status is replaced by one with the counters and faults alone, a failing hello by
 one without labels and models. Each status ends a period of the loop's task guards
@@ -79,7 +79,7 @@ class Status:
         self.cause = cause
         self._frames = 0                # camera.frames at the last status
         self._held = WATCHDOG_HELD if cause == "watchdog" else 0   # WATCHDOG fault periods
-        self.force = None               # the force estimator (tare, reference_ready) or None
+        self.force = None               # the force estimator (tare, reference_state) or None
         self.tares = 0                  # tares taken since boot (REQ_TARE with a reference)
         self.tared = False              # a REQ_TARE came: the status has the reference fields
 
@@ -98,7 +98,7 @@ class Status:
                 self.tasks.fail(T_HELLO, e)
 
     def tare(self, now):
-        """REQ_TARE: the force estimator retakes its reference over the next frames (one with a
+        """REQ_TARE: the force estimator begins or resumes a take of its reference (one with a
         reference; otherwise nothing changes); the status goes out at once, and every status
         from now on carries the reference fields."""
         self.tared = True
@@ -144,10 +144,10 @@ class Status:
         else:
             faults.clear(F.HEAP)
         ref = None                      # no reference fields for a host that never tared
-        if self.tared:
-            ready = None if self.force is None else self.force.reference_ready()
-            ref = (protocol.REF_NONE if ready is None
-                   else protocol.REF_READY if ready else protocol.REF_TAKING)
+        if self.tared:          # the take's state (REF_TAKING / REF_WAITING / REF_READY)
+            ref = None if self.force is None else self.force.reference_state()
+            if ref is None:
+                ref = protocol.REF_NONE
         self.link.status(now, fps=fps, frames=cam.frames, frames_dropped=cam.dropped,
                          audio_blocks=mic.ring.written, audio_dropped=mic.dropped,
                          impacts=mic.detector.onsets, heap_free=heap,

@@ -63,6 +63,7 @@ features and the deployed ones)::
 from ulab import numpy as np
 
 import force
+import take as takes
 
 ROUND = 8388608.0           # 2**23: x + 2**23 - 2**23 rounds x (0 <= x < 2**22) in float32
 SMALL = 1e-6                # added to the ridge, as tools/train/tile_flow.py
@@ -122,47 +123,72 @@ class TileFlow:
         t = self._t = np.zeros((2 * rows, cols))
         self._ttop = t[0:rows, :]
         self._tbot = t[rows:2 * rows, :]
-        self.taken = 0
-        self.goal = self.frames
+        self._take = takes.Take(spec["reference"], h * w)     # its sums, anchor, check
+        self.have = False       # R is complete and in use (the features flow)
+        self.busy = True        # a take is running: the next frame is a take frame
         self.restart()
 
     # the reference ---------------------------------------------------------------------
     def restart(self):
-        """Take R again over the next ``frames`` frames; the features are zero meanwhile."""
-        self.taken = 0
-        self.goal = self.frames
-        self._acc -= self._acc
+        """Drop R and take it anew over the next still frames (boot; host API): the
+        features are zero until the take completes."""
+        self._take.begin()
+        self.have = False
+        self.busy = True
         self._out -= self._out
 
+    def tare(self):
+        """REQ_TARE (``take.Take.request``): begin a take, resume a waiting one, or nothing
+        while one runs; R stays in use meanwhile."""
+        t = self._take
+        t.request()
+        self.busy = t.state == takes.TAKING
+
+    def state(self):
+        """The take's state: ``protocol.REF_TAKING`` / ``REF_WAITING`` / ``REF_READY``."""
+        return self._take.state
+
     def ready(self):
-        return self.taken >= self.goal
+        """R is complete and no take is in progress."""
+        return self._take.state == takes.READY
 
     def add(self, buf):
-        """One frame (w*h uint8) into the reference being taken; True once R is complete."""
-        self.take(np.frombuffer(buf, dtype=np.uint8))
+        """One frame (w*h uint8) into the take, unchecked (host API: the frames are chosen
+        unloaded); True once R is complete."""
+        if self._take.add(np.frombuffer(buf, dtype=np.uint8)):
+            self._prepare()
+            self.busy = False
         return self.ready()
 
     def set_reference(self, buf):
         """R = the frame ``buf`` (w*h uint8) itself, at once (host API)."""
-        self.restart()
-        self.goal = 1
-        self.take(np.frombuffer(buf, dtype=np.uint8))
+        t = self._take
+        t.begin()
+        t.add(np.frombuffer(buf, dtype=np.uint8))
+        t.state = takes.READY
+        self._prepare()
+        self.busy = False
 
     def take(self, px):
-        """Add the frame ``px`` (a flat uint8 ndarray of w*h) to the sums; on the last
-        frame, make R and what the frames need of it (:meth:`_prepare`)."""
-        if px.size != self.size:
-            raise ValueError("tile_flow: frame of %d pixels, wanted %d" % (px.size, self.size))
-        self._flat += px
-        self.taken += 1
-        if self.taken >= self.goal:
+        """A take frame ``px`` (a flat uint8 ndarray of w*h): checked and added to the take
+        (``take.Take.offer``); on its last frame, R and what the frames need of it
+        (:meth:`_prepare`): True then."""
+        t = self._take
+        done = t.offer(px)
+        self.busy = t.state == takes.TAKING
+        if done:
             self._prepare()
+        return done
 
     def _prepare(self):
-        """R from the sums, then each tile's sums of gx^2, gy^2, gx gy (as ((gx + gy)^2 -
-        gx^2 - gy^2) / 2: exact integers), gx R, gy R, and the coefficients of the solve; in
-        place, in buffers made once."""
-        k = self.taken
+        """R from the take's sums, then each tile's sums of gx^2, gy^2, gx gy (as ((gx +
+        gy)^2 - gx^2 - gy^2) / 2: exact integers), gx R, gy R, and the coefficients of the
+        solve; in place, in buffers made once. The old R is replaced at once."""
+        t = self._take
+        k = t.n
+        f = self._flat
+        f -= f
+        f += t.sums                     # float += uint16, in place: exact
         a = self._acc
         a += k // 2 - (k - 1) / 2       # 0.5 for even K, 0 for odd: never at a .5
         a *= 1.0 / k
@@ -184,7 +210,8 @@ class TileFlow:
         p *= self._c
         self._tile_sums(k0y)            # sum gy R
         self._coefficients()
-        self._out -= self._out          # the last reference frame's features are zero too
+        self.have = True
+        self._out -= self._out          # the take's last frame's features are zero
 
     def _coefficients(self):
         """``-2 A^-1`` of each tile's ridged normal matrix A = [[sxx + l, sxy], [sxy, syy +
@@ -251,16 +278,17 @@ class TileFlow:
         px = np.frombuffer(buf, dtype=np.uint8)
         if px.size != self.size:
             raise ValueError("tile_flow: frame of %d pixels, wanted %d" % (px.size, self.size))
-        if self.ready():
+        if self.have:
             self.features(px.reshape(self.shape))
         return self.vector
 
     def step(self, px):
-        """One camera frame ``px`` (a flat uint8 ndarray of w*h): while R is being taken,
-        add it (features zero), else compute its features into ``vector``."""
-        if self.taken < self.goal:
-            self.take(px)
-        else:
+        """One camera frame ``px`` (a flat uint8 ndarray of w*h): a take frame while a take
+        runs (its last one: features zero); then, with R in use, its features into
+        ``vector`` (without R they stay zero)."""
+        if self.busy and self.take(px):
+            return
+        if self.have:
             self.features(px.reshape(self.shape))
 
     def features(self, px):
@@ -315,12 +343,17 @@ class TileFlowEstimator:
         self.out = [0.0, 0.0, 0.0]
 
     def tare(self):
-        """Retake the reference over the next K frames (the foot in the air): True."""
-        self.flow.restart()
+        """REQ_TARE: a take of the reference (``TileFlow.tare``; the old one stays in use
+        until it completes): True."""
+        self.flow.tare()
         return True
 
     def reference_ready(self):
         return self.flow.ready()
+
+    def reference_state(self):
+        """``protocol.REF_TAKING`` / ``REF_WAITING`` / ``REF_READY``: the take's state."""
+        return self.flow.state()
 
     def estimate(self, img):
         """[fx, fy, fz] in N: ``self.out``, the same list every call."""
