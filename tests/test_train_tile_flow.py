@@ -105,6 +105,22 @@ def test_set_c_prime_and_the_thinning():
         tile_flow_run.parse_units("3-1", "--units")
 
 
+def test_pitch_units_redraw_the_pitch_only_and_keep_clear_of_the_other_sets():
+    from tools.virtual_paw.unit import Unit
+    seeds, pitch = tile_flow_run.parse_pitch_units("32:10.3-11.2")
+    assert pitch == (10.3, 11.2) and len(seeds) == 32
+    assert not set(seeds) & (set(tfd.TRAIN_UNITS) | set(tfd.EVAL_UNITS)
+                             | {u + 100 for u in tfd.CONTROL_UNITS})
+    assert tile_flow_run.parse_pitch_units("") == ((), None)
+    for s in seeds[:8]:
+        drawn, moved = Unit(s), tfd.pitch_unit(s, pitch)
+        assert 10.3 <= moved.lattice_pitch <= 11.2
+        assert moved.dot_radius / moved.lattice_pitch == pytest.approx(
+            drawn.dot_radius / drawn.lattice_pitch)
+        assert moved.stiffness == drawn.stiffness and moved.pattern_seed == drawn.pattern_seed
+    assert tfd.pitch_unit(5, None).describe() == Unit(5).describe()
+
+
 def test_the_sidecar_input_is_the_designs():
     inp = tfd.spec()
     assert inp == {"kind": "tile_flow", "shape": [1, 96], "dtype": "float32",
@@ -120,6 +136,8 @@ def test_the_sidecar_input_is_the_designs():
     (["--eval-units", ""], "--eval-units: give at least one"),
     (["--finetune", "100,1950"], "--finetune 100,1950: each N must be 20..1880"),
     (["--finetune", "x"], "--finetune x: not a frame count"),
+    (["--pitch-units", "32"], "--pitch-units 32: give N:LO-HI"),
+    (["--pitch-units", "4:11-10"], "--pitch-units 4:11-10: give N:LO-HI"),
 ])
 def test_tile_flow_command_errors_are_one_line(argv, message, tmp_path, capsys):
     assert main(["tile-flow", "--models", str(tmp_path / "m")] + argv) == 2

@@ -12,6 +12,9 @@ def add_parser(sub):
     f.add_argument("--models", required=True, help="folder for force.tflite + force.json")
     f.add_argument("--reports", default=os.path.join("build", "tileflow", "reports"))
     f.add_argument("--units", default="0-19,28-99,116-119", help="training units (set C')")
+    f.add_argument("--pitch-units", default="",
+                   help="N:LO-HI: N more training units (seeds 200..) with their lattice pitch "
+                        "drawn again in LO..HI px (default none)")
     f.add_argument("--frames", type=int, default=400, help="frames kept per training unit")
     f.add_argument("--trajectory-frames", type=int, default=2400,
                    help="each training unit's trajectory, thinned evenly to --frames")
@@ -39,6 +42,7 @@ def check(a):
     for flag in ("--units", "--eval-units", "--control-units"):
         if not tile_flow_run.parse_units(getattr(a, flag[2:].replace("-", "_")), flag):
             raise ValueError("%s: give at least one unit seed" % flag)
+    tile_flow_run.parse_pitch_units(a.pitch_units)
     tile_flow_data.kept(a.trajectory_frames, a.frames)
     try:
         sizes = [int(s) for s in a.finetune.split(",") if s.strip()]

@@ -45,6 +45,10 @@ TRAIN_UNITS = tuple(range(0, 20)) + tuple(range(28, 100)) + tuple(range(116, 120
 EVAL_UNITS = tuple(range(20, 28))
 CONTROL_UNITS = (0, 1, 3, 5, 7, 9, 11, 13)
 CONTROL_SEED_OFFSET = 100
+# --pitch-units: extra training units (seeds from 200, clear of every set above) whose lattice
+# pitch is drawn again in a given range (reports/transfer.md, "Per-paw transfer")
+PITCH_UNIT_SEEDS = 200
+PITCH_TAG = 0xBEEF
 
 
 def log(msg):
@@ -182,16 +186,33 @@ def render(unit, trajectory, seed, preset="paper", index=None):
     return imgs, poses[index], t_us[index], refs
 
 
-def unit(unit_seed, trajectory, frames, seed, preset="paper"):
+def pitch_unit(unit_seed, pitch):
+    """``Unit(unit_seed)`` with its lattice pitch drawn again uniformly in ``pitch`` (lo, hi) px
+    (its own stream) and the dot radius scaled with it (the drawn radius / pitch ratio kept);
+    ``pitch`` None: the unit as drawn."""
+    from tools.virtual_paw.unit import Unit
+    u = Unit(unit_seed)
+    if pitch is not None:
+        ratio = u.dot_radius / u.lattice_pitch
+        u.lattice_pitch = float(np.random.default_rng([PITCH_TAG, int(unit_seed)])
+                                .uniform(pitch[0], pitch[1]))
+        u.dot_radius = ratio * u.lattice_pitch
+    return u
+
+
+def unit(unit_seed, trajectory, frames, seed, preset="paper", pitch=None):
     """Dict ``x`` (frames, 96) float32, ``y`` (frames, 3) N, ``t_us``, ``ref`` (40, 60) uint8 of
-    one rendered unit (cached)."""
+    one rendered unit (cached); ``pitch`` (lo, hi): the unit of :func:`pitch_unit`."""
     key = "u%d_t%d_f%d_s%d_%s_%s" % (unit_seed, trajectory, frames, seed, preset, fingerprint())
+    if pitch is not None:
+        key = "u%d_p%g-%g_t%d_f%d_s%d_%s_%s" % (unit_seed, pitch[0], pitch[1], trajectory,
+                                                frames, seed, preset, fingerprint())
     path = os.path.join(CACHE, key + ".npz")
     if os.path.exists(path):
         with np.load(path) as z:
             return {k: z[k] for k in z.files}
     t0 = time.time()
-    imgs, poses, t_us, refs = render(unit_seed, trajectory, seed, preset,
+    imgs, poses, t_us, refs = render(pitch_unit(unit_seed, pitch), trajectory, seed, preset,
                                      kept(trajectory, frames))
     small_refs = shrink(refs)
     ref = reference(small_refs)
@@ -206,11 +227,11 @@ def unit(unit_seed, trajectory, frames, seed, preset="paper"):
     return out
 
 
-def units(seeds, trajectory, frames, seed_offset=0, preset="paper", desc="units"):
-    """[unit dicts] of several units, unit U rendered with seed U + ``seed_offset``, with a
-    progress bar."""
+def units(seeds, trajectory, frames, seed_offset=0, preset="paper", desc="units", pitch=None):
+    """[unit dicts] of several units, unit U rendered with seed U + ``seed_offset`` (and
+    ``pitch``, as :func:`unit`), with a progress bar."""
     from tqdm.auto import tqdm
-    return [unit(u, trajectory, frames, u + seed_offset, preset)
+    return [unit(u, trajectory, frames, u + seed_offset, preset, pitch)
             for u in tqdm(list(seeds), desc=desc, unit="unit", leave=False)]
 
 

@@ -4,7 +4,9 @@
 
 Training set C' of ``reports/transfer.md`` by default (units 0-19, 28-99, 116-119; each unit's
 2,400-frame trajectory with seed U thinned evenly to 400 frames), rendered with the calibrated
-camera (``--camera paper``), features by the firmware's code (``tools/train/tile_flow_data.py``).
+camera (``--camera paper``), features by the firmware's code (``tools/train/tile_flow_data.py``);
+``--pitch-units N:LO-HI`` adds N units (seeds 200..) with their lattice pitch drawn again in
+LO..HI (``tile_flow_data.pitch_unit``; reports/transfer.md, "Per-paw transfer").
 Split: each unit's frames into time blocks (``block_split``, seed U), the units' parts joined.
 Measured, force-magnitude MAE in N (``metrics.force_errors``):
 
@@ -52,11 +54,32 @@ def parse_units(text, flag):
     return out
 
 
-def training_set(units, trajectory, frames, preset):
-    """(x, y, parts, per-unit dicts): the units' frames joined, with each unit's block split."""
+def parse_pitch_units(text):
+    """'32:10.3-11.2' -> (seeds 200..231, (10.3, 11.2)); '' -> ((), None); ValueError else."""
+    if not text:
+        return (), None
+    n, _, span = text.partition(":")
+    lo, _, hi = span.partition("-")
+    try:
+        n, lo, hi = int(n), float(lo), float(hi)
+    except ValueError:
+        n = 0
+    if n < 1 or not 0 < lo < hi:
+        raise ValueError("--pitch-units %s: give N:LO-HI (N units, lattice pitch LO..HI px)"
+                         % text)
+    return tuple(range(data.PITCH_UNIT_SEEDS, data.PITCH_UNIT_SEEDS + n)), (lo, hi)
+
+
+def training_set(units, trajectory, frames, preset, pitch_units=""):
+    """(x, y, parts, per-unit dicts): the units' frames joined (and the ``--pitch-units``
+    ones after them), with each unit's block split."""
     rows = data.units(units, trajectory, frames, 0, preset, desc="training units")
+    extra, pitch = parse_pitch_units(pitch_units)
+    if extra:
+        rows += data.units(extra, trajectory, frames, 0, preset, desc="pitch units",
+                           pitch=pitch)
     parts, xs, ys, base = ([], [], []), [], [], 0
-    for u, d in zip(units, rows):
+    for u, d in zip(tuple(units) + extra, rows):
         for k, idx in enumerate(block_split(len(d["y"]), seed=u)):
             parts[k].append(idx + base)
         xs.append(d["x"])
@@ -148,7 +171,9 @@ def run(a):
     evals = parse_units(a.eval_units, "--eval-units")
     controls = parse_units(a.control_units, "--control-units")
     sizes = [int(s) for s in str(a.finetune).split(",") if s.strip()]
-    x, y, (tr, va, te), _ = training_set(units, a.trajectory_frames, a.frames, a.camera)
+    pitch_units = getattr(a, "pitch_units", "")
+    x, y, (tr, va, te), _ = training_set(units, a.trajectory_frames, a.frames, a.camera,
+                                         pitch_units)
     seconds["training features"] = time.time() - t0
     t1 = time.time()
     net, fit = tfm.train(x[tr], y[tr], x[va], y[va], seed=a.seed)
@@ -176,7 +201,8 @@ def run(a):
     seconds["evaluation"] = time.time() - t1
     summary = summarise(unseen, control, sizes)
     metrics = {"command": a.command, "seed": a.seed, "camera": a.camera,
-               "units": units, "frames": a.frames, "trajectory_frames": a.trajectory_frames,
+               "units": units, "pitch_units": pitch_units, "frames": a.frames,
+               "trajectory_frames": a.trajectory_frames,
                "n_train": int(len(tr)), "n_val": int(len(va)), "n_test": int(len(te)),
                "feature_code": data.backend(), "feature_fingerprint": data.fingerprint(),
                "fit": fit, "own": own, "export": exp,
@@ -184,6 +210,7 @@ def run(a):
                "replay": a.replay, "unseen": unseen, "control": control, "summary": summary}
     prov = provenance(None, {"own_mae_mag": own["mae_mag"], "summary": summary})
     prov["training_set"] = {"units": a.units, "frames": a.frames,
+                            **({"pitch_units": pitch_units} if pitch_units else {}),
                             "trajectory_frames": a.trajectory_frames, "camera": a.camera,
                             "feature_code": data.backend()}
     export.write_model(a.models, "force", tfl, sidecar(tfl, lo, hi, prov))
