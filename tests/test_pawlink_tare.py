@@ -1,9 +1,10 @@
 """pawlink's tare against the real firmware: board/main.py under the emulator on its pty (paced
 to the wall clock), with the shipped force model (the tile-flow one, which has a reference of
 8 frames) or the pixel model without a reference (models/pixels; tests/test_fw_tare_app.py
-stages both). ``Paw.tare()`` gets the answer status (``taking``,
-one more tare) and then ``ready``; ``pawlink tare PORT`` prints the answer, and says in one
-line (exit 2) that a paw whose force model has no reference has nothing to tare."""
+stages both). ``Paw.tare()`` in each swing gets the answer status (``taking``, one more tare)
+and then ``ready``; ``pawlink tare PORT`` prints the answer, and says in one line (exit 2)
+that a paw whose force model has no reference has nothing to tare; the decoder names every
+reference state, ``waiting`` included, and the monitor and CSV show it."""
 import csv
 import struct
 import subprocess
@@ -35,27 +36,52 @@ def _cli(pty, seconds=15):
                           text=True, timeout=90)
 
 
-def test_the_client_tares_and_sees_the_reference_retaken(tmp_path):
+def test_the_client_tares_in_every_swing_until_the_reference_is_ready(tmp_path):
+    """A robot's node on the walk (virtual:walk: unit 0, seed 0, whose contact schedule is
+    tools.virtual_paw.gait's): ``Paw.tare()`` one frame after each lift-off, a status asked
+    for two frames after that swing's touch-down, until a status says ``ready``. The answer to
+    the first tare says ``taking`` with one tare; every status after it names the take
+    (``taking``, ``waiting``) or ``ready``, with as many tares as were sent."""
+    import numpy as np
+
+    from tools.pawlink.protocol import P
+    from tools.virtual_paw.gait import FRAME_US, Gait
+    gait = Gait(0)
+    gait.touchdowns(90e6)
+    t0, stance = gait.steps["t0"], gait.steps["stance"]
     pty, proc = _start(_flash(tmp_path, "tile_flow"), 60)       # the shipped model
     try:
         paw = pawlink.open(pty, hello_timeout=30, reconnect=False)
-        seen, sent = [], False
-        for msg in paw.messages(30):
+        seen, tared, asked, first = [], [], set(), None
+        for msg in paw.messages(40):
+            if msg.kind == "force" and first is not None:
+                t = msg.t_device_us
+                k = int(np.searchsorted(t0, t, side="right")) - 1
+                lift = t0[k] + stance[k]
+                if k not in tared and lift + FRAME_US <= t <= min(lift + 3 * FRAME_US,
+                                                                  t0[k + 1] - FRAME_US):
+                    assert paw.tare() is True
+                    tared.append(k)
+                if tared and tared[-1] == k - 1 and k not in asked and t >= t0[k] + 2 * FRAME_US:
+                    assert paw.connection.request(P.REQ_STATUS)
+                    asked.add(k)
+                continue
             if msg.kind != "status":
                 continue
-            if not sent:
+            if first is None:
                 assert msg.reference is None and msg.tares is None    # no tare yet
-                assert paw.tare() is True
-                sent = True
+                first = msg
                 continue
-            seen.append((msg.reference, msg.tares))
-            if msg.reference == "ready":
-                break
+            if tared:
+                seen.append((msg.reference, msg.tares))
+                if msg.reference == "ready":
+                    break
         paw.close()
-        assert seen[0] == ("taking", 1) and seen[-1] == ("ready", 1), seen
+        assert seen[0] == ("taking", 1) and seen[-1] == ("ready", len(tared)), seen
+        assert {r for r, _ in seen} <= {"taking", "waiting", "ready"}, seen
         out = _cli(pty)
         assert out.returncode == 0, out.stderr
-        assert out.stdout == "%s: tare 2 taken, reference taking\n" % pty
+        assert out.stdout == "%s: tare %d taken, reference taking\n" % (pty, len(tared) + 1)
     finally:
         proc.kill()
         proc.wait()
@@ -87,18 +113,21 @@ def test_the_decoder_reads_the_reference_fields_when_they_follow_and_none_before
     plain, = dec.feed(_status(b"camera"))
     assert plain.reference is None and plain.tares is None and plain.fault_text == "camera"
     for code, name in ((P.REF_NONE, "none"), (P.REF_TAKING, "taking"), (P.REF_READY, "ready"),
-                       (9, "unknown")):
+                       (P.REF_WAITING, "waiting"), (9, "unknown")):
         msg, = dec.feed(_status(b"x", struct.pack(P.STATUS_REF_FMT, code, 65535)))
         assert (msg.reference, msg.tares, msg.fault_text) == (name, 65535, "x")
     dec.feed(_status(b"", b"\x01\x02"))       # 2 bytes after the text: not the layout
-    assert dec.stats.malformed == 1 and dec.stats.messages == 5
+    assert dec.stats.malformed == 1 and dec.stats.messages == 6
     out = tmp_path / "s.csv"
     w = CsvWriter(str(out), P.TERRAIN_LABELS)
+    waiting, = dec.feed(_status(b"", struct.pack(P.STATUS_REF_FMT, P.REF_WAITING, 2)))
     w.write(plain)
+    w.write(waiting)
     w.write(msg)
     w.close()
     rows = list(csv.DictReader(out.open()))
-    assert [(r["reference"], r["tares"]) for r in rows] == [("", ""), ("unknown", "65535")]
+    assert [(r["reference"], r["tares"]) for r in rows] == [("", ""), ("waiting", "2"),
+                                                             ("unknown", "65535")]
 
 
 def test_the_monitor_shows_the_reference_once_the_status_has_it():
@@ -122,6 +151,8 @@ def test_the_monitor_shows_the_reference_once_the_status_has_it():
     assert "reference" not in view(_status())
     assert "reference  taking  tares 3" in view(
         _status(extra=struct.pack(P.STATUS_REF_FMT, P.REF_TAKING, 3)))
+    assert "reference  waiting  tares 4" in view(
+        _status(extra=struct.pack(P.STATUS_REF_FMT, P.REF_WAITING, 4)))
 
 
 # docs/protocol.md's status with the reference fields, laid out by hand: the golden STATUS of

@@ -9,11 +9,12 @@ is there yet, which the output says), decodes the link bytes as they come with
 ``tools.pawlink.decoder.Decoder``, shows force and terrain next to the ground truth, then prints
 a summary and writes ``build/emulate.png`` (``make figures``: ``reports/emulate.png``).
 The scoring (``score``) is shared with the
-firmware tests and benchmark. ``--tare`` (``run(tare=K)``) has the host send REQ_TARE in the
-first swing after the hello long enough for the force reference's K frames (``SwingTare``);
-it is the default when the staged force model has ``input.reference`` and the stimulus has a
-gait (a robot would tare its paw in swing, as ``tools.train walk`` does); ``--no-tare`` keeps
-the boot reference.
+firmware tests and benchmark. ``--tare`` (``run(tare=K)``) has the host send REQ_TARE early
+in every swing after the hello until a status says the force reference is ready
+(``SwingTare``: the paw's take of K still frames adds up over swings, docs/tare.md); it is the
+default when the staged force model has ``input.reference`` and the stimulus has a gait (a
+robot would tare its paw in swing, as ``tools.train walk`` does); ``--no-tare`` keeps the boot
+reference.
 """
 import argparse
 import json
@@ -123,44 +124,85 @@ class Recorder:
 
 class SwingTare:
     """The robot's side of the tare on the virtual walk: once the firmware's first hello is
-    out, REQ_TARE goes to the board one frame period after the lift-off of the first swing
-    that still has room for ``frames`` reference frames, a frame for the request to be read
-    and a frame's margin before the touch-down (a robot's controller knows its contact
-    schedule; the stimulus's gait is that schedule here). ``sent_us`` (device us the request
-    was fed, None if no swing came) and ``swing`` (its lift-off and touch-down) say what
-    happened."""
+    out, REQ_TARE goes to the board one frame period after the lift-off of EVERY swing (a
+    robot's controller knows its contact schedule; the stimulus's gait is that schedule
+    here), short swings included, until a status says the reference is ``ready`` after a take
+    (``tares`` > 0); then no more. The paw's take adds up the still frames of several swings
+    and waits at each touchdown (docs/tare.md), so a swing shorter than the reference's
+    ``frames`` K helps as much as it holds. The paw answers each tare with a status (which
+    says ``taking``) and restarts its once-a-second status timer then, so a robot that tares
+    every swing would never hear a periodic one: two frame periods after the touch-down of
+    each swing it tared in, it asks for one (REQ_STATUS; the take has seen the first loaded
+    frame by then: ``waiting``, or ``ready`` if it completed). ``sent`` lists [(device us the
+    request was fed, (lift-off, touch-down) of its swing)], ``sent_us`` / ``swing`` are the
+    first of them (None if no swing came), ``ready_us`` the device time of the status that
+    said ready (None: none did)."""
 
     def __init__(self, frames):
         if not (isinstance(frames, int) and 1 <= frames <= 64):
             raise ValueError("tare: frames=%r, wanted an integer in 1..64 (the sidecar's "
                              "input.reference.frames)" % (frames,))
         self.frames = frames
-        self.sent_us = self.swing = None
+        self.sent_us = self.swing = self.ready_us = None
+        self.sent = []
         self._armed = False
 
     def update(self, msg):
+        if msg.kind == "status":
+            if (self.sent and self.ready_us is None and msg.reference == "ready"
+                    and msg.tares):
+                self.ready_us = msg.t_device_us
+            return
         if msg.kind != "hello" or self._armed:
             return
         from host_emulator import runtime
-        from tools.pawlink.protocol import P, request_frame
         self._armed = True
         dev = runtime.device()
-        swing = self.first_swing(dev.stimulus, dev.now_us())
-        if swing is not None:
-            self.swing = swing
-            self.sent_us = swing[0] + FRAME_US
-            data = request_frame(P.REQ_TARE, 0)[0]
-            dev.add_timer(self.sent_us, lambda d: d.serial.feed(data), host=True)
+        self._arm(dev, dev.now_us())
 
-    def first_swing(self, source, after_us, within_us=60e6):
-        """(lift-off, touch-down) in device us of the first swing of ``source``'s gait that
-        leaves ``frames`` + 3 frame periods from ``after_us`` or its lift-off on; None if none
-        starts within ``within_us``."""
+    def _arm(self, dev, after_us, within_us=60e6):
+        """The timer of the request in the next swing from ``after_us`` (none within
+        ``within_us``: no more)."""
+        swing = self.next_swing(dev.stimulus, after_us, within_us)
+        if swing is not None:
+            dev.add_timer(swing[0] + FRAME_US,
+                          lambda d, swing=swing: self._send(d, swing), host=True)
+
+    def _send(self, dev, swing):
+        if self.ready_us is not None:       # a status said ready: the robot stops
+            return
+        from tools.pawlink.protocol import P, request_frame
+        t = dev.now_us()
+        dev.serial.feed(request_frame(P.REQ_TARE, 0)[0])
+        self.sent.append((t, swing))
+        if self.sent_us is None:
+            self.sent_us, self.swing = t, swing
+        status = request_frame(P.REQ_STATUS, 0)[0]
+        dev.add_timer(swing[1] + 2 * FRAME_US, lambda d: d.serial.feed(status), host=True)
+        self._arm(dev, swing[1])            # the next swing, after this one's touch-down
+
+    @staticmethod
+    def _gait(source):
         gait = getattr(source, "gait", None)
         if gait is None:
             raise ValueError("tare: stimulus %s has no contact schedule (virtual:walk has)"
                              % type(source).__name__)
-        need = (self.frames + 3) * FRAME_US
+        return gait
+
+    def next_swing(self, source, after_us, within_us=60e6):
+        """(lift-off or ``after_us`` if later, touch-down) in device us of the first swing of
+        ``source``'s gait in which a request one frame period after that still leaves a frame
+        before the touch-down; None if none starts within ``within_us``."""
+        return self._swing(source, after_us, within_us, 2 * FRAME_US)
+
+    def first_swing(self, source, after_us, within_us=60e6):
+        """(lift-off or ``after_us`` if later, touch-down) in device us of the first swing of
+        ``source``'s gait that leaves ``frames`` + 3 frame periods from then on (a swing that
+        holds a whole take); None if none starts within ``within_us``."""
+        return self._swing(source, after_us, within_us, (self.frames + 3) * FRAME_US)
+
+    def _swing(self, source, after_us, within_us, need):
+        gait = self._gait(source)
         k = max(gait.step_index(after_us), 0)
         while True:
             gait.touchdowns(gait.steps["t0"][k] + 3e6)     # the next steps drawn
@@ -173,12 +215,23 @@ class SwingTare:
             k += 1
 
 
+def tare_line(t):
+    """One line of what a :class:`SwingTare` did."""
+    if t.sent_us is None:
+        return "not sent (no swing)"
+    line = "sent in %d swing%s from %.3f s (the first %.3f-%.3f s)" % (
+        len(t.sent), "" if len(t.sent) == 1 else "s", t.sent_us / 1e6, t.swing[0] / 1e6,
+        t.swing[1] / 1e6)
+    return line + ("; ready at %.3f s" % (t.ready_us / 1e6) if t.ready_us is not None
+                   else "; no status said ready")
+
+
 def run(firmware="4.4", seconds=20.0, stimulus="virtual:walk", config=None, live=None,
         flash=None, rx=None, costs="central", tare=None):
     """Run the firmware; return (RunResult, Recorder, notes). ``rx``: host-to-board bytes,
     ``[(t_us, bytes), ...]`` (``runner.run``); ``costs``: ``"central"`` or ``"pessimistic"``;
-    ``tare``: K, the force reference's frames: send REQ_TARE in the first swing after the
-    hello with room for K frames (:class:`SwingTare`, kept as ``rec.tare``)."""
+    ``tare``: K, the force reference's frames: send REQ_TARE early in every swing after the
+    hello until a status says ready (:class:`SwingTare`, kept as ``rec.tare``)."""
     tmp = None
     notes = []
     if flash is None:
@@ -376,10 +429,10 @@ def main(argv=None):
     ap.add_argument("--costs", choices=("central", "pessimistic"), default="central",
                     help="device-time cost set (docs/device_time.md)")
     ap.add_argument("--tare", action=argparse.BooleanOptionalAction, default=None,
-                    help="send REQ_TARE in the first swing after the hello with room for the "
-                         "force reference's frames (a model without a reference answers none; "
-                         "default: when the force model has input.reference and the stimulus "
-                         "a gait, as a robot would)")
+                    help="send REQ_TARE early in every swing after the hello until a status "
+                         "says the force reference is ready (a model without a reference "
+                         "answers none; default: when the force model has input.reference and "
+                         "the stimulus a gait, as a robot would)")
     args = ap.parse_args(argv)
     from rich.console import Console
     console = Console(stderr=True)
@@ -405,10 +458,7 @@ def main(argv=None):
     print(format_figures(figures, notes))
     if rec.tare is not None:
         t = rec.tare
-        print("tare                     %s" % ("no swing long enough" if t.sent_us is None else
-                                               "sent at %.3f s, in the swing %.3f-%.3f s"
-                                               % (t.sent_us / 1e6, t.swing[0] / 1e6,
-                                                  t.swing[1] / 1e6)))
+        print("tare                     %s" % tare_line(t))
     print("decoder                  %s" % rec.decoder.stats.as_dict())
     plot(figures, args.png)
     print("wrote %s" % os.path.relpath(args.png, os.getcwd()))

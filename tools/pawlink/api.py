@@ -72,9 +72,12 @@ class Paw:
         return self.connection.request(P.REQ_AUDIO_CLIP)
 
     def tare(self):
-        """Ask the paw to retake its force model's unloaded reference over its next frames
-        (``input.reference.frames`` of its sidecar, 186 ms for 8): send it while the foot is in
-        the air, early in a swing. The paw answers with a status whose ``reference`` is
+        """Ask the paw to retake its force model's unloaded reference from its next still
+        frames (``input.reference.frames`` of its sidecar, K = 8: 186 ms of swing in all): send
+        it while the foot is in the air, early in a swing, and again in every swing until a
+        status says ``"ready"``. A take stops at a frame that is not still (a touch-down) and
+        goes on at the next tare (``"waiting"`` until then), so short swings add up; the old
+        reference stays in use meanwhile. The paw answers with a status whose ``reference`` is
         ``"taking"`` and whose ``tares`` is one more, or ``"none"`` (nothing changed) when its
         force model has no reference or none is loaded. True if the request was written."""
         return self.connection.request(P.REQ_TARE)

@@ -2,7 +2,8 @@
 
 Columns after the first five: ``fx, fy, fz`` (N); ``label, label_index, impact_t_us`` and one
 ``p_<class>`` per terrain class; the status fields by name (``fault_names`` joined by ``|``;
-``reference``, ``tares`` empty before a tare);
+``reference`` (none, taking, ready, waiting; unknown for another code), ``tares``, both
+empty before a tare);
 ``fw_version, profile, models`` (``name:hexdigest`` joined by ``|``); ``index, width, height``
 for frames; ``first_sample_t_us, rate, n_samples`` for audio clips. Cells that do not apply to
 a row's type are empty.

@@ -3,8 +3,8 @@
 The view shows the force vector, its magnitude and a sparkline of the last few seconds; the
 last terrain label with every class probability; the frame rate (device-reported and measured
 on the host); dropped frames, audio blocks and link messages; CRC errors and sequence gaps;
-free heap; faults; the force reference's state after a tare; and the clock fit (offset,
-drift, jitter).
+free heap; faults; the force reference's state after a tare (none, taking, ready, waiting)
+and the tare count; and the clock fit (offset, drift, jitter).
 
 ``monitor(paw)`` runs it live. ``capture(paw, duration)`` renders one frame to a string after
 ``duration`` seconds, for tests and the README (``python -m tools.pawlink monitor PORT --once``).

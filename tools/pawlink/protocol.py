@@ -89,7 +89,8 @@ def _named(module, prefix=""):
 
 #: request code -> name ("hello", "status", "audio_clip", "tare"): the ``REQ_*`` constants
 REQUEST_NAMES = dict(_named(P, "REQ_"))
-#: status reference state -> name ("none", "taking", "ready"): the ``REF_*`` constants
+#: status reference state -> name ("none", "taking", "ready", "waiting"): the ``REF_*``
+#: constants
 REFERENCE_NAMES = dict(_named(P, "REF_"))
 #: ``(bit, name)`` of every fault bit of ``board/lib/faults.py``, lowest bit first
 FAULT_BITS = tuple(_named(_faults))
