@@ -144,9 +144,15 @@ def test_pessimistic_costs_keep_every_deadline(profile):
     every release (on 4.4 the 32 ms blocks leave 47 + 32 ms + compute, since the window starts
     15 ms before the onset). The walks: seed 0 with the robot's tare in a swing, and seed 4
     (denser impacts, swings too short for a tare: the boot reference is kept)."""
-    busy, kind, _, dropped, audio = bench.frame_costs(profile, 10, "pessimistic",
-                                                      marked=tile_flow.MARKED,
-                                                      setup=tile_flow.retare(86))
+    import shutil
+    import tempfile
+    from tests.test_fw_tile_flow_run import still_models
+    with tempfile.TemporaryDirectory(prefix="paw-loop-") as tmp:   # every take frame still:
+        models = os.path.join(tmp, "models")                        # the takes complete
+        shutil.copytree(emulate.MODELS, models)
+        busy, kind, _, dropped, audio = bench.frame_costs(
+            profile, 10, "pessimistic", marked=tile_flow.MARKED, setup=tile_flow.retare(86),
+            models=still_models(models) if _tare_frames() is not None else models)
     impact = busy[kind == "impact"]
     assert len(impact) >= 20 and impact.max() <= FRAME_US / 2, impact.max()
     if _tare_frames() is not None:          # the retare every 86 frames: 4 in 10 s

@@ -130,6 +130,30 @@ def test_a_frame_is_still_up_to_an_rms_difference_of_still_dn(profile):
     assert t.state == WAITING
 
 
+@pytest.mark.parametrize("profile", PROFILES)
+def test_the_check_borrows_a_work_buffer_and_leaves_its_bytes_zero(profile):
+    """The tile flow lends its (36, 56) float work buffer to the check (heap: the take holds
+    only its sums and anchor, 3 B a pixel); the check leaves the bytes it used at 0.0 (int16
+    differences read as float32 can be NaN, and the lender clears a buffer by ``p -= p``)."""
+    dev = _dev(profile)
+    take = boardlib.load("take", flash=BOARD, device=dev)
+    from host_emulator.openmv.ulab import numpy as unp
+    work = unp.zeros((36, 56))
+    work += 1.5
+    before = dev.heap.used
+    t = take.Take({"frames": 4}, 2400, work)
+    lent = dev.heap.used - before
+    own = take.Take({"frames": 4}, 2400)
+    assert dev.heap.used - before - lent - lent >= 2 * 2400       # its own difference buffer
+    assert 3 * 2400 <= lent < 3 * 2400 + 400
+    base, frames = _frames(1, size=2400, seed=9)
+    for x in (t, own):
+        x.offer(_u8(base))
+        assert x.offer(_u8(np.roll(base, 3))) is False and x.state == WAITING
+    got = np.array(work.tolist())
+    assert np.all(got.ravel()[:1200] == 0.0) and np.all(got.ravel()[1200:] == 1.5)
+
+
 # the tile-flow input ----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -359,4 +383,4 @@ def test_the_sidecar_still_field_is_checked_with_one_line_errors(side, still, er
 def test_without_still_the_default_applies(side):
     for contract in _contracts():
         assert side.check(contract, "force", "force.json") is None
-        assert side.still(contract["input"]["reference"]) == side.STILL_DEFAULT == 4.0
+        assert side.still(contract["input"]["reference"]) == side.STILL_DEFAULT == 10.0

@@ -100,11 +100,11 @@ class Reference:
         # the mean: C round() of the float32 s / k (ndarray_copy_view_convert_type), which is
         # (s + k // 2) // k exactly: a tie is q + 1/2, exact in float32; any other quotient is
         # 1/128 or more from one, far beyond float32's error at 255. The quotient in place in
-        # the take's float view (its bytes held the check's squares: zeroed first); the
-        # assignment's uint8 copy is the completion's one allocation of pixels
-        t.clear_floats()
+        # the take's floats (the check leaves finite values there); the assignment's uint8
+        # copy is the completion's one allocation of pixels
         m = t.floats
-        m += t.sums             # += in place on every port (the unix port's stand-ins
+        m -= m
+        m += t.sums             # -= and += in place on every port (the unix port's stand-ins
         m /= k                  # make a new array for *= and /=: bound to m here)
         self._lo[:] = m
         self._hi[:] = self.offset

@@ -19,17 +19,24 @@ begins at construction (boot). ``state`` is the protocol's REF_TAKING / REF_WAIT
 REF_READY (the status's ``reference`` field names the take).
 
 The stillness check is whole-array ulab work on buffers made once, on take frames only: the
-difference ``px - anchor`` in int16 (in place: ``d -= d``, ``+= px``, ``-= anchor``), its
-square in place (``d *= d``: at most 255**2 = 65025, which C's ``*=`` stores in the int16
-item as its low 16 bits, ``INPLACE_LOOP`` in ``code/ndarray_operators.h``; the same bytes
-read through a uint16 view of the buffer are the exact squares), then ``np.sum`` of that
-view, a C loop over the items (``numerical_sum_mean_std_ndarray`` in
-``code/numpy/numerical.c`` of ulab 57de23c1 / 20f7259a / d1614433: a float running mean times
-the length, rounded to an int: a small int, no allocation for a sum below 2**30). The sum is
-compared with ``still**2 * w * h``. A 16-bit sum holds up to 64 frames of 255
-(``sidecar.REFERENCE_MAX_FRAMES``). ``floats``: the difference buffer is made 4 bytes a pixel
-and ``floats`` is a float view of it, the pixel reference's quotient (used only after the
-check of the take's last frame; ``clear_floats`` zeroes its bytes first).
+difference ``px - anchor`` in int16 (in place: ``d -= d``, ``+= px``, ``-= anchor``; int16
+with a uint8 operand stays int16, ``UNWRAP_INPLACE_OPERATOR`` in ``code/ndarray_operators.h``
+of ulab 57de23c1 / 20f7259a / d1614433), then its sum of squares ``np.dot(d, d)``, a C loop
+that adds ``float(d[k]) * float(d[k])`` into a float and returns a float for two vectors
+(``transform_dot`` in ``code/numpy/transform.c`` of the same commits; its one-element result
+array is garbage at once). Squares of at most 255 are exact, and so is their float sum below
+2**24, which holds ``still**2 * w * h`` for ``still`` up to 83 DN at 60x40: the comparison
+with that limit is exact where it matters. A 16-bit sum holds up to 64 frames of 255
+(``sidecar.REFERENCE_MAX_FRAMES``). The difference needs its buffer only during the check:
+``work`` (a dense float ndarray of at least 2 bytes a pixel: the tile flow's work buffer)
+lends its bytes, else the take makes its own; with ``floats`` it is a float ndarray of the
+frame's size, ``floats``, the pixel reference's quotient (used after the check of the take's
+last frame). The check zeroes the difference on the way in (the lender's floats are there)
+and on the way out (int16 bytes read as float32 are not always finite, and the lender clears
+a buffer by ``buf -= buf``): the bytes it leaves read as 0.0. The int16 view of another
+array's bytes goes through ``tobytes()``, a bytearray by reference for a dense array
+(``ndarray_tobytes`` in ``code/ndarray.c``, ``NDARRAY_HAS_TOBYTES`` on by default in
+``code/ulab.h``), made once; every buffer is ulab's, so the heap model sees it.
 """
 from ulab import numpy as np
 
@@ -42,18 +49,22 @@ WAITING = protocol.REF_WAITING
 
 
 class Take:
-    def __init__(self, spec, size, floats=False):
+    def __init__(self, spec, size, work=None, floats=False):
         self.frames = spec["frames"]
         still = sidecar.still(spec)
         self.size = size
         self.limit = still * still * size   # the sum of squared differences of a still frame
         self.sums = np.zeros(size, dtype=np.uint16)
         self.anchor = np.zeros(size, dtype=np.uint8)
-        buf = bytearray(4 * size if floats else 2 * size)
-        self._d = np.frombuffer(buf, dtype=np.int16, count=size)     # px - anchor, squared
-        self._sq = np.frombuffer(buf, dtype=np.uint16, count=size)   # the squares, unsigned
-        self.floats = np.frombuffer(buf, dtype=np.float) if floats else None
-        self._z = np.frombuffer(buf, dtype=np.int16) if floats else None
+        self.floats = None
+        if floats:
+            self.floats = np.zeros(size, dtype=np.float)
+            work = self.floats
+        raw = None if work is None else work.tobytes()      # the same bytes, by reference
+        if raw is None or len(raw) < 2 * size:
+            self._d = np.zeros(size, dtype=np.int16)        # px - anchor
+        else:
+            self._d = np.frombuffer(raw, dtype=np.int16, count=size)
         self.n = 0              # frames in the sums
         self.state = TAKING
         self.resumed = False    # a request resumed a waiting take: its next frame decides
@@ -109,10 +120,6 @@ class Take:
         d -= d
         d += px
         d -= self.anchor
-        d *= d                      # the squares' low 16 bits: exact through the uint16 view
-        return np.sum(self._sq) <= self.limit
-
-    def clear_floats(self):
-        """Zero the bytes under ``floats`` (they hold int16 squares: not always finite)."""
-        z = self._z
-        z -= z
+        still = np.dot(d, d) <= self.limit
+        d -= d                      # its bytes read as 0.0 by the lender
+        return still

@@ -12,13 +12,16 @@ with ``l = ridge (sxx + syy) + 1e-6``: the same function as ``single`` of
 +dx / +dy). The model's 96 inputs are the tiles' dx row by row, then their dy
 (docs/model_contract.md, ``input.kind``). Everything is ulab (C) on buffers made once:
 
-- R is the integer mean of ``reference.frames`` consecutive frames, ``(sum + K // 2) // K``
-  (as board/lib/reference.py rounds). The frames are summed into a float (h, w) buffer by one
-  in-place add a frame (sums up to 64 x 255 are exact in float32); the last frame turns the
-  sums into R in place: ``+ (K // 2 - (K - 1) / 2)``, ``* (1 / K)``, then ``+ 2**23``,
+- R is the integer mean of a take of ``reference.frames`` still frames, ``(sum + K // 2) //
+  K`` (as board/lib/reference.py rounds): ``take.Take`` (shared with the pixel reference)
+  checks each frame against the take's anchor and adds the still ones to its uint16 sums; the
+  take's last frame puts the sums into R's float (h, w) buffer in place (exact in float32) and
+  turns them into R there: ``+ (K // 2 - (K - 1) / 2)``, ``* (1 / K)``, then ``+ 2**23``,
   ``- 2**23``, which rounds to the integer in float32 arithmetic. The offset keeps the value a
   margin of ``1 / (2K)`` from every rounding boundary, so it is ``floor((sum + K//2) / K)``
-  exactly. While R is being taken the features are zero (the model's unloaded output).
+  exactly. Until the boot take completes the features are zero (the model's unloaded
+  output); while a later take runs or waits, R in use stays (the features against it), and
+  the take's last frame replaces it at once (that frame's features zero).
 - From R, once (in place, in buffers made once): the tiles' sums of gx^2, gy^2, gx gy (as
   ``((gx + gy)^2 - gx^2 - gy^2) / 2``), gx R and gy R, and the inverted, ridged normal
   matrices as ``-2 A^-1`` in two (2 rows, cols) coefficient arrays.
@@ -29,12 +32,12 @@ with ``l = ridge (sxx + syy) + 1e-6``: the same function as ``single`` of
   on (2 rows, cols) arrays, straight into the model's input. Every value up to the solve is
   an integer below 2**24, so exact in float32; only the solve rounds (against numpy's
   float64: within 1e-4 relative, ``tests/test_fw_tile_flow.py``).
-- Buffers: R / the sums (h w floats), the work buffer, the column sums, seven (2 rows, cols)
-  arrays and their views: 23.6 kB with the model's input on 4.4 (emulator heap model). Per
-  frame ulab allocates only the frame's three views (frombuffer, reshape, the tiled region:
-  144 B; on ``ml`` also the outputs), a taking frame and the reference's completion one
-  view (and the completion's few scalar operands, each a 1-element array in ulab). A buffer
-  is cleared by ``buf -= buf`` (values are finite): no scalar operand.
+- Buffers: R (h w floats), the work buffer, the column sums, seven (2 rows, cols) arrays and
+  their views, and the take's (its sums, anchor and difference: 5 B a pixel). Per frame ulab
+  allocates only the frame's three views (frombuffer, reshape, the tiled region: 144 B; on
+  ``ml`` also the outputs); a take frame nothing more but the check's scalar result, the
+  completion one view and its few scalar operands (each a 1-element array in ulab). A float
+  buffer is cleared by ``buf -= buf`` (values are finite): no scalar operand.
 
 Written for every supported ulab (5.1.1 2-D on 4.4, 6.7.3 / 6.12 on 4.6 / 5.0): 2-D arrays
 and views only, in-place ``+= -= *=`` (a float left operand with a uint8 right one), ``np.
@@ -44,8 +47,9 @@ The estimator the app holds (``force.estimator`` returns it for ``input.kind`` "
 
     est = TileFlowEstimator(contract, model)
     fx, fy, fz = est.estimate(sensor.snapshot())   # est.out, reused
-    est.tare()              # retake R over the next K frames (True)
-    est.reference_ready()   # False while R is being taken
+    est.tare()              # REQ_TARE: begin a take, resume a waiting one (True)
+    est.reference_ready()   # False while a take is in progress
+    est.reference_state()   # protocol.REF_TAKING / REF_WAITING / REF_READY
 
 Host API (training, through ``host_emulator.boardlib``; the same code computes the training
 features and the deployed ones)::
@@ -53,12 +57,14 @@ features and the deployed ones)::
     tf = boardlib.load("tile_flow", flash="board", device=runtime.Device("4.4"))
     flow = tf.TileFlow(sidecar["input"])    # the force sidecar's input object (the design's)
     flow.set_reference(ref_bytes)           # R = this 60x40 uint8 frame (w*h bytes, row-major)
-    # or R from K frames as the board takes it: flow.restart(); flow.add(b) K times
+    # or R from K frames: flow.restart(); flow.add(b) K times (unchecked: chosen frames)
     x = flow.compute(frame_bytes)           # the 96 features: a ulab float ndarray (96,),
     features = x.tolist()                   # reused by the next call (copy it)
 
-``compute`` returns zeros while no reference is complete. Buffers: ``bytes``, ``bytearray``,
-``memoryview`` or a uint8 ndarray of w*h elements (``numpy_array.tobytes()`` on the host).
+``compute`` returns zeros while no reference is complete. The board's frames go through
+``step`` (a running take's frames checked for stillness: ``take.py``), ``tare`` is REQ_TARE.
+Buffers: ``bytes``, ``bytearray``, ``memoryview`` or a uint8 ndarray of w*h elements
+(``numpy_array.tobytes()`` on the host).
 """
 from ulab import numpy as np
 
@@ -123,7 +129,8 @@ class TileFlow:
         t = self._t = np.zeros((2 * rows, cols))
         self._ttop = t[0:rows, :]
         self._tbot = t[rows:2 * rows, :]
-        self._take = takes.Take(spec["reference"], h * w)     # its sums, anchor, check
+        # its sums and anchor; the check's difference in the work buffer's bytes (free then)
+        self._take = takes.Take(spec["reference"], h * w, p)
         self.have = False       # R is complete and in use (the features flow)
         self.busy = True        # a take is running: the next frame is a take frame
         self.restart()

@@ -270,6 +270,10 @@ FW_CASES = [
     ("fw_tf_div_6x8", 16, _TF, "r = q / o"),
 ] + [   # the solve's coefficients in place (tile_flow._coefficients)
     ("fw_tf_idiv_6x8", 16, _TF + "; d = np.linspace(1, 2, 48).reshape((6, 8))", "o /= d"),
+] + [   # the take's stillness check (board/lib/take.py, 60x40): the int16 difference to the
+    # anchor in place, its sum of squares by np.dot
+    ("fw_take_isub_i16_u8_2400", 16, _TF + "; d = np.zeros(2400, dtype=np.int16)", "d -= b"),
+    ("fw_take_dot_i16_2400", 16, "d = np.zeros(2400, dtype=np.int16)", "c = np.dot(d, d)"),
 ]
 
 CASES = LINE_CASES + ULAB_CASES + ALLOC_CASES + INTBUFFER_CASES + FFT_CASES + FW_CASES

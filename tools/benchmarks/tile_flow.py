@@ -7,10 +7,12 @@ with the force model of ``tests/data/tile_flow_force.tflite`` (the lk60 MLP's sh
 fixed weights) under a tile-flow sidecar (``sidecar()``: 60x40 area, 6x8 tiles, margin 2, ridge
 1e-3, reference of 8 frames) and the shipped terrain model, and classes each frame interval:
 ``impact``, ``collect``, ``status``, then ``prepare`` (the last reference frame: R and its
-tile sums), ``taking`` (a reference frame: one in-place sum), ``plain``. The reference is
-retaken every ``--tare-every`` frames (``TileFlowEstimator.tare``, as REQ_TARE does), so a
-walk of some seconds has taking frames to measure. Prints mean / max device ms per class, for
-the central and pessimistic cost sets (estimates of the cost model, not board measurements).
+tile sums), ``taking`` (a take frame: the stillness check and one in-place sum, with the
+features against the old reference), ``plain``. A take begins every ``--tare-every`` frames
+(``TileFlowEstimator.tare``, as REQ_TARE does), so a walk of some seconds has take frames to
+measure; the sidecar's ``input.reference.still`` is 255 DN, so every take frame is still.
+Prints mean / max device ms per class, for the central and pessimistic cost sets (estimates
+of the cost model, not board measurements).
 """
 import argparse
 import hashlib
@@ -36,7 +38,9 @@ def sidecar(model_bytes, frames=8):
         "input": {"kind": "tile_flow", "shape": [1, 96], "dtype": "float32",
                   "resize": {"method": "area", "width": 60, "height": 40},
                   "tile_flow": {"tiles": [6, 8], "margin": 2, "ridge": 0.001},
-                  "reference": {"frames": frames}},
+                  # still 255 DN: every frame of a take is still (the virtual walk's frames
+                  # move in stance), so the takes come where the retare puts them
+                  "reference": {"frames": frames, "still": 255}},
         "output": {"names": ["fx", "fy", "fz"], "units": "N",
                    "scaling": {"min": [-66.0, -92.0, 2.0], "max": [75.0, 80.0, 133.0]}},
         "provenance": {"note": "tests/data/make_tile_flow_model.py: fixed weights, not trained"},
