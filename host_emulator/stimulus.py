@@ -14,8 +14,8 @@ roll pitch yaw impact terrain`` and ``impacts() -> [(t_us, terrain), ...]``.
   host tool by name. A source is registered when its module is imported, or declared in the
   repository's ``pyproject.toml`` (``[tool.host_emulator.stimulus]``, ``KIND =
   "module:function"``), which ``parse`` imports the first time a spec names KIND. The
-  repository declares ``virtual`` (``virtual:walk[,unit=U,seed=S,terrain=NAME|mixed]``, the
-  virtual paw: ``tools/virtual_paw/plugin.py``).
+  repository declares ``virtual`` (``virtual:walk[,unit=U,seed=S,terrain=NAME|mixed,camera=P,
+  acoustics=P]``, the virtual paw and its presets: ``tools/virtual_paw/plugin.py``).
 """
 
 import os
