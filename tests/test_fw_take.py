@@ -107,13 +107,13 @@ def test_a_frame_is_still_up_to_an_rms_difference_of_still_dn(profile):
     side = boardlib.load("sidecar", flash=BOARD, device=runtime.Device(profile))
     n = 600
     base = np.random.default_rng(5).integers(0, 256, n)
-    anchor = np.clip(base, 6, 249)
     sign = np.where(np.arange(n) % 2, 1, -1)
     for still, spec in ((side.STILL_DEFAULT, {"frames": 2}), (2.5, {"frames": 2, "still": 2.5}),
                         (6, {"frames": 2, "still": 6})):
+        d = int(still)
+        anchor = np.clip(base, d + 2, 253 - d)          # +-(d + 1) stays in 0..255
         t = take.Take(spec, n)
         t.offer(_u8(anchor))
-        d = int(still)
         at = anchor + sign * d                      # RMS d: at the threshold for an integer
         over = at.copy()
         over[0] += sign[0]                          # one pixel a DN further: just over
@@ -383,4 +383,5 @@ def test_the_sidecar_still_field_is_checked_with_one_line_errors(side, still, er
 def test_without_still_the_default_applies(side):
     for contract in _contracts():
         assert side.check(contract, "force", "force.json") is None
-        assert side.still(contract["input"]["reference"]) == side.STILL_DEFAULT == 10.0
+        assert side.still(contract["input"]["reference"]) == side.STILL_DEFAULT
+    assert 0 < side.STILL_DEFAULT <= 255        # its value and basis: T2 (docs/tare.md)
