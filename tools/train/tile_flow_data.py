@@ -36,6 +36,11 @@ TILES = (6, 8)
 MARGIN = 2
 RIDGE = 1e-3
 REFERENCE_FRAMES = 8
+# input.reference.still: a take's frame is still when its RMS difference (DN) to the take's
+# first frame at 60x40 is at most this; measured on the virtual walk (docs/tare.md,
+# python -m tools.train.tare_still): no still frame of 81,396 rejected on any camera preset
+# (max 8.90 DN, paper), 1.1 DN to spare; its price, the loaded frames it lets in, is there
+STILL = 10.0
 N_FEATURES = 2 * TILES[0] * TILES[1]
 FEATURE_VERSION = 1
 # set C' of reports/transfer.md ("More units at the same frame budget"): 96 units, 400 frames
@@ -60,7 +65,7 @@ def spec():
     return {"kind": "tile_flow", "shape": [1, N_FEATURES], "dtype": "float32",
             "resize": {"method": "area", "width": WIDTH, "height": HEIGHT},
             "tile_flow": {"tiles": list(TILES), "margin": MARGIN, "ridge": RIDGE},
-            "reference": {"frames": REFERENCE_FRAMES}}
+            "reference": {"frames": REFERENCE_FRAMES, "still": STILL}}
 
 
 def backend():
