@@ -178,6 +178,22 @@ def _summary_path(reports_dir):
     return os.path.join(reports_dir, "metrics.json")
 
 
+def _runs(previous):
+    """Which run each section of an earlier summary comes from: its ``runs``, or for a
+    summary written before they were recorded, its one dataset for each section it has."""
+    if "runs" in previous:
+        return dict(previous["runs"])
+    return {t: {"dataset": previous["dataset"]} for t in ("force", "terrain")
+            if t in previous and "dataset" in previous}
+
+
+def _same_data(a, b):
+    """True if two runs' dataset records name the same data (root, unit, counts, acoustics)."""
+    keys = ("root", "unit", "frames", "clips")
+    return (a is not None and all(a.get(k) == b.get(k) for k in keys)
+            and a.get("acoustics", "default") == b.get("acoustics", "default"))
+
+
 def run_train(a):
     from host_emulator.runtime import CostModel
     from tools.train import export, force, pipeline, reports, terrain
@@ -199,14 +215,21 @@ def run_train(a):
     if os.path.exists(previous):
         with open(previous) as f:
             summary = json.load(f)
-    old = dict(summary)
+    runs = _runs(summary)
     manifest = getattr(ds, "manifest", {}) or {}
     summary["dataset"] = {"root": a.data, "unit": manifest.get("unit_seed"),
                           "source": manifest.get("source"),
-                          "frames": len(ds.frames["t_us"]), "clips": len(ds.clips)}
+                          "frames": len(ds.frames["t_us"]), "clips": len(ds.clips),
+                          "acoustics": (manifest.get("provenance") or {}).get("acoustics",
+                                                                               "default")}
     summary["host"] = pipeline.host()
-    # one task only: the other task's section (and its figures) are the earlier run's
+    # one task only: the other task's section (and its figures) are the earlier run's, and
+    # summary["runs"] says which run (dataset, command, times) each section comes from
     summary["command"] = "make train" if a.cmd == "all" else "python -m tools.train " + a.cmd
+    tasks = ("force", "terrain") if a.cmd == "all" else (a.cmd,)
+    # reproducibility: a task's figures are compared only with a run on the same dataset
+    old = {k: v for k, v in summary.items()
+           if k not in tasks or _same_data(runs.get(k, {}).get("dataset"), summary["dataset"])}
     os.makedirs(KERAS_DIR, exist_ok=True)
     os.makedirs(a.reports, exist_ok=True)
 
@@ -281,6 +304,7 @@ def run_train(a):
                           "network, held-out test (%d clips)" % len(te))
         reports.size_accuracy(results, os.path.join(a.reports, "terrain_size_accuracy.png"))
         summary["terrain"] = {"methods": pipeline.strip(results), "labels": labels,
+                              "acoustics": summary["dataset"]["acoustics"],
                               "protocol": "paper" if a.split == "paper" else "ours",
                               "splits": a.terrain_splits,
                               "n_clips": int(len(ya)),
@@ -294,6 +318,10 @@ def run_train(a):
 
     seconds["total"] = clock()
     summary["seconds"] = seconds
+    for task in tasks:
+        runs[task] = {"dataset": summary["dataset"], "command": summary["command"],
+                      "seconds": seconds, "host": summary["host"]}
+    summary["runs"] = runs
     summary["reproducibility"] = pipeline.compare_previous(old, summary)
     path = reports.write(summary, a.reports)
     pipeline.log("wrote %s, models in %s (%.0f s)" % (path, a.models, seconds["total"]))

@@ -22,10 +22,12 @@ def main(argv=None):
                         "docs/calibration.md)")
     d.add_argument("--patch-octaves", type=float, default=None,
                    help="s.d. of the patches' spectral centres in octaves (default 0)")
-    d.add_argument("--acoustics", choices=("default", "paper"), default=None,
+    d.add_argument("--acoustics", default=None,
                    help="acoustic preset (paper: microphone.CALIBRATED, the spread and recording "
                         "patches fitted to the paper's Table II; not with --spread / --patches / "
-                        "--patch-octaves; docs/calibration.md)")
+                        "--patch-octaves; docs/calibration.md), or several joined by + "
+                        "(paper+default: each terrain's clips once per preset, in that order; "
+                        "make train's terrain dataset)")
     d.add_argument("--camera", choices=("default", "paper", "paper-rig"), default=None,
                    help="camera preset (default: the shipped paw's; paper: the sensor gain "
                         "calibrated against the paper's force figures; paper-rig: the same "
@@ -46,6 +48,11 @@ def main(argv=None):
             from tools.virtual_paw.generate import generate
             if args.frames < 0 or args.clips_per_class < 0:
                 ap.error("--frames and --clips-per-class must be >= 0")
+            from tools.virtual_paw.generate import acoustics_names
+            try:
+                several = len(acoustics_names(args.acoustics)) > 1
+            except ValueError as e:
+                ap.error("--acoustics: %s" % e)
             check_target(args.out, force=args.force,       # before any frame is rendered
                          hint="--force replaces it")
             if args.spread is not None and not 0.5 <= args.spread <= 5.0:
@@ -54,9 +61,10 @@ def main(argv=None):
                 ap.error("--patches must be in 1..47")
             if args.patch_octaves is not None and not 0.0 <= args.patch_octaves <= 2.0:
                 ap.error("--patch-octaves must be in 0..2")
-            if args.acoustics == "paper" and (args.spread, args.patches,
-                                              args.patch_octaves) != (None, None, None):
-                ap.error("--acoustics paper sets --spread, --patches and --patch-octaves itself")
+            if (args.acoustics == "paper" or several) and (
+                    args.spread, args.patches, args.patch_octaves) != (None, None, None):
+                ap.error("--acoustics %s sets --spread, --patches and --patch-octaves itself"
+                         % args.acoustics)
             n, m = generate(args.out, args.frames, args.clips_per_class, args.unit, args.seed,
                             force=args.force, spread=args.spread, patches=args.patches,
                             patch_octaves=args.patch_octaves, camera=args.camera,

@@ -22,6 +22,20 @@ GENERATOR_VERSION = 2           # 2: reference/ frames of the unloaded sole
 REFERENCE_FRAMES = 8            # what the firmware averages at boot (tools/train/reference.py)
 
 
+def acoustics_names(acoustics):
+    """The presets of an ``acoustics`` argument: None or "default" -> ("default",), "paper",
+    or several joined by "+" ("paper+default": the clips once per preset, in that order);
+    ``ValueError`` in one line naming an unknown or repeated one."""
+    names = tuple((acoustics or "default").split("+"))
+    for name in names:
+        if name not in microphone.ACOUSTICS:
+            raise ValueError("acoustics preset %r of %r: not one of %s (several joined by +)"
+                             % (name, acoustics, ", ".join(microphone.ACOUSTICS)))
+    if len(set(names)) != len(names):
+        raise ValueError("acoustics %r: a preset named twice" % (acoustics,))
+    return names
+
+
 def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS, unit=0, seed=0,
              progress=True, force=False, spread=None, patches=None, patch_octaves=None,
              camera=None, acoustics=None, rig=None):
@@ -30,11 +44,17 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
     ``camera``: a preset of :data:`tools.virtual_paw.camera.PRESETS` (default: the shipped
     paw's). ``acoustics``: "paper" takes ``spread``, ``patches`` and ``patch_octaves`` from
     :data:`tools.virtual_paw.microphone.CALIBRATED` (those three must then be None); None or
-    "default" the module's defaults. ``rig``: a preset of
+    "default" the module's defaults; several presets joined by "+" (``"paper+default"``, as
+    ``make train``'s terrain dataset) write each terrain's ``clips_per_class`` clips once per
+    preset, the presets in that order, each clip drawn from the stream a one-preset dataset of
+    the same seed gives it (so each half's clips are that dataset's), with the columns
+    ``acoustics`` and ``patch`` (-1 where the preset has one patch). ``rig``: a preset of
     :data:`tools.virtual_paw.rig.PRESETS`, the labels as that rig records them (default: the
     true force); the frames are rendered from the true force either way."""
-    if acoustics not in (None, "default", "paper"):
-        raise ValueError("acoustics preset %r: not one of default, paper" % (acoustics,))
+    names = acoustics_names(acoustics)
+    mixed = len(names) > 1
+    if mixed and (spread, patches, patch_octaves) != (None, None, None):
+        raise ValueError("acoustics %r sets spread, patches and patch octaves itself" % acoustics)
     if acoustics == "paper":
         if (spread, patches, patch_octaves) != (None, None, None):
             raise ValueError("acoustics 'paper' sets spread, patches and patch octaves itself")
@@ -51,7 +71,13 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
                             "spread": microphone.SPREAD if spread is None else float(spread),
                             "unit": camera.unit.describe()}}
     n_patches = microphone.PATCHES if patches is None else int(patches)
-    if n_patches > 1:       # (absent when 1: the default dataset's manifest is as before)
+    if mixed:       # each preset's values; no single spread
+        del extra["provenance"]["spread"]
+        extra["provenance"]["acoustics"] = "+".join(names)
+        extra["provenance"]["acoustics_presets"] = {
+            n: dict(zip(("spread", "patches", "patch_octaves"), microphone.ACOUSTICS[n]))
+            for n in names}
+    elif n_patches > 1:       # (absent when 1: the default dataset's manifest is as before)
         extra["provenance"]["patches"] = n_patches
         extra["provenance"]["patch_octaves"] = (microphone.PATCH_OCTAVES if patch_octaves is None
                                                 else float(patch_octaves))
@@ -64,24 +90,32 @@ def generate(out, frames=DEFAULT_FRAMES, clips_per_class=DEFAULT_CLIPS_PER_CLASS
     t_us, poses = dataset_poses(frames, seed)
     labels = rig_mod.measured(poses, seed, rig)
     with DatasetWriter(out, extra, force=force) as writer:
-        bar = tqdm(total=len(t_us) + clips_per_class * len(TERRAINS), desc="virtual paw dataset",
-                   unit="item", disable=not progress)
+        bar = tqdm(total=len(t_us) + clips_per_class * len(TERRAINS) * len(names),
+                   desc="virtual paw dataset", unit="item", disable=not progress)
         streams = Streams((int(seed), 1))      # default_rng([seed, 1, i]), cheaply
         for i in range(len(t_us)):
             img = camera.render(*poses[i], rng=streams.at(i))
             writer.add_frame(int(t_us[i]), img, *labels[i])
             bar.update()
-        for k in range(clips_per_class):
-            for c, terrain in enumerate(TERRAINS):
-                rng = np.random.default_rng([int(seed), 2, c, k])
-                with microphone.spread(microphone.SPREAD if spread is None else spread,
-                                       patches, patch_octaves):
-                    samples, info = microphone.clip(terrain, rng, gain=camera.unit.mic_gain)
-                writer.add_clip(terrain, samples, **info)
-                bar.update()
+        if mixed:
+            settings = [(n, {"acoustics": n}, (microphone.SPREAD, None, None) if n == "default"
+                         else microphone.ACOUSTICS[n]) for n in names]
+        else:
+            settings = [(None, {}, (microphone.SPREAD if spread is None else spread, patches,
+                                    patch_octaves))]
+        for _, columns, setting in settings:
+            for k in range(clips_per_class):
+                for c, terrain in enumerate(TERRAINS):
+                    rng = np.random.default_rng([int(seed), 2, c, k])
+                    with microphone.spread(*setting):
+                        samples, info = microphone.clip(terrain, rng, gain=camera.unit.mic_gain)
+                    if mixed:
+                        info = dict(info, patch=info.get("patch", -1), **columns)
+                    writer.add_clip(terrain, samples, **info)
+                    bar.update()
         bar.close()
     write_reference(out, camera, seed)
-    return len(t_us), clips_per_class * len(TERRAINS)
+    return len(t_us), clips_per_class * len(TERRAINS) * len(names)
 
 
 def write_reference(out, camera, seed, n=REFERENCE_FRAMES):
