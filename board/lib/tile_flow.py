@@ -133,6 +133,7 @@ class TileFlow:
         self._take = takes.Take(spec["reference"], h * w, p)
         self.have = False       # R is complete and in use (the features flow)
         self.busy = True        # a take is running: the next frame is a take frame
+        self.plain = False      # R in use and no take running: a plain frame (one test)
         self.restart()
 
     # the reference ---------------------------------------------------------------------
@@ -141,15 +142,19 @@ class TileFlow:
         features are zero until the take completes."""
         self._take.begin()
         self.have = False
-        self.busy = True
+        self._mode()
         self._out -= self._out
+
+    def _mode(self):
+        """``busy`` and ``plain`` from the take's state and R (after every change of them)."""
+        self.busy = self._take.state == takes.TAKING
+        self.plain = self.have and not self.busy
 
     def tare(self):
         """REQ_TARE (``take.Take.request``): begin a take, resume a waiting one, or nothing
         while one runs; R stays in use meanwhile."""
-        t = self._take
-        t.request()
-        self.busy = t.state == takes.TAKING
+        self._take.request()
+        self._mode()
 
     def state(self):
         """The take's state: ``protocol.REF_TAKING`` / ``REF_WAITING`` / ``REF_READY``."""
@@ -164,7 +169,7 @@ class TileFlow:
         unloaded); True once R is complete."""
         if self._take.add(np.frombuffer(buf, dtype=np.uint8)):
             self._prepare()
-            self.busy = False
+        self._mode()
         return self.ready()
 
     def set_reference(self, buf):
@@ -174,17 +179,16 @@ class TileFlow:
         t.add(np.frombuffer(buf, dtype=np.uint8))
         t.state = takes.READY
         self._prepare()
-        self.busy = False
+        self._mode()
 
     def take(self, px):
         """A take frame ``px`` (a flat uint8 ndarray of w*h): checked and added to the take
         (``take.Take.offer``); on its last frame, R and what the frames need of it
         (:meth:`_prepare`): True then."""
-        t = self._take
-        done = t.offer(px)
-        self.busy = t.state == takes.TAKING
+        done = self._take.offer(px)
         if done:
             self._prepare()
+        self._mode()
         return done
 
     def _prepare(self):
@@ -293,9 +297,9 @@ class TileFlow:
         """One camera frame ``px`` (a flat uint8 ndarray of w*h): a take frame while a take
         runs (its last one: features zero); then, with R in use, its features into
         ``vector`` (without R they stay zero)."""
-        if self.busy and self.take(px):
-            return
-        if self.have:
+        if self.plain:                  # the plain frame: one attribute test
+            self.features(px.reshape(self.shape))
+        elif not (self.busy and self.take(px)) and self.have:
             self.features(px.reshape(self.shape))
 
     def features(self, px):
