@@ -9,6 +9,11 @@ SECONDS   ?= 20
 PORT      ?=
 MPY       ?= 0
 DATA      ?= data/virtual
+# the terrain model's dataset: each terrain's clips under the calibrated acoustics, then the
+# default ones (tools/virtual_paw/generate.py; docs/calibration.md "The walk on the calibrated
+# paw"); 200 frames, which the terrain training does not read
+TDATA     ?= data/virtual-terrain
+TACOUSTICS := paper+default
 COSTS     ?= central
 OPENMV    ?=
 
@@ -58,13 +63,18 @@ budget: $(VENV)/.installed
 data: $(VENV)/.installed
 	$(VPY) -m tools.virtual_paw dataset --out $(DATA)
 
-# the shipped models: the terrain network and the pixel force network (models/pixels, a model
-# for one paw: the lowest error on its own unit) from DATA, then the tile-flow force network
-# (models/force.*: transfers between paws; 96 virtual units, tools/train/tile_flow_run.py)
-# (the tile-flow model first: reports/training.md, written last, carries its reports/tile_flow.md)
+# the shipped models: the tile-flow force network (models/force.*: transfers between paws; 96
+# virtual units, tools/train/tile_flow_run.py), the pixel force network (models/pixels, a model
+# for one paw: the lowest error on its own unit) from DATA, the terrain network from TDATA (both
+# acoustics; made if absent, used as it is if present: TDATA=data/mypaw for a real paw's
+# clips). reports/training.md, rewritten whole by each
+# run, carries reports/tile_flow.md and each section's dataset and command (reports/metrics.json)
 train: $(TVENV)/.installed
 	$(MAKE) train-tile-flow
-	$(TPY) -m tools.train all --data $(DATA) --generate --models build/train/models --reports reports
+	$(TPY) -m tools.train force --data $(DATA) --generate --models build/train/models --reports reports
+	test -d $(TDATA) || $(VPY) -m tools.virtual_paw dataset --out $(TDATA) --frames 200 \
+		--acoustics $(TACOUSTICS)
+	$(TPY) -m tools.train terrain --data $(TDATA) --models build/train/models --reports reports
 	mkdir -p models/pixels
 	cp build/train/models/terrain.json build/train/models/terrain.tflite models/
 	cp build/train/models/force.json build/train/models/force.tflite models/pixels/

@@ -81,7 +81,9 @@ def test_long_walk_drops_nothing_and_reports_every_impact_in_time(profile, secon
     # what the robot gets, against the walk's truth. The shipped tile-flow model, tared in the
     # walk's first long swing (0.73 s), measured at 1a6478f on seed 0: force MAE per axis
     # 2.02 / 2.16 / 5.15 N, magnitude 5.81 N (4.4, 60 s), 2.11 / 2.14 / 5.33 and 5.94 N (4.6,
-    # 5.0, 30 s); terrain 0.96 / 0.94 / 0.94. Bounds: 6.0 N per axis and 6.6 N magnitude, 11-12 %
+    # 5.0, 30 s); terrain 0.974 / 1.00 / 1.00 with the terrain model on both acoustics (measured
+    # at f460484: 76 of 78, 34 of 34; the default-acoustics one gave 0.96 / 0.94 / 0.94).
+    # Bounds: 6.0 N per axis and 6.6 N magnitude, 11-12 %
     # over the worst. Without the tare (the boot reference, taken under load) the same 4.4
     # walk gives 27.6 / 8.1 / 42.7 and 37.6 N. (The pixel model on seed 4 at 10128bb: terrain
     # 0.85 / 0.89 / 0.89 and 3.24 N; a standardisation by '* std' in terrain.py once gave
