@@ -101,7 +101,7 @@ def test_the_report_names_each_sections_run(tmp_path):
     dataset and command; a run on another dataset is not compared with the previous one."""
     from tests.test_train_reports import _summary
     from tools.train import reports
-    from tools.train.__main__ import _runs, _same_data
+    from tools.train.__main__ import _previous, _same_data
     s = _summary()
     force_run = {"dataset": dict(s["dataset"], acoustics="default"),
                  "command": "python -m tools.train force", "seconds": {"total": 500.0},
@@ -118,8 +118,16 @@ def test_the_report_names_each_sections_run(tmp_path):
     assert ("- Terrain (`models/terrain.*`): `data/virtual-terrain` (unit 0, 200 frames, 564 "
             "clips, acoustics paper+default), by `python -m tools.train terrain` in 90 s" in text)
     assert "acoustics paper+default: each terrain's clips once per preset" in text
-    # an older summary (one dataset for every section) still says where its sections are from
+    # an older summary (one dataset for every section) still says where its sections are from;
+    # the terrain run on another dataset is not compared with it, the force section still is
     old = _summary()
-    assert _runs(old) == {t: {"dataset": old["dataset"]} for t in ("force", "terrain")}
-    assert _same_data(old["dataset"], dict(old["dataset"], acoustics="default"))
-    assert not _same_data(old["dataset"], terrain_data)
+    runs, compared = _previous(old, terrain_data, ("terrain",))
+    assert runs == {t: {"dataset": old["dataset"]} for t in ("force", "terrain")}
+    assert "terrain" not in compared and compared["force"] == old["force"]
+    same = dict(old["dataset"], acoustics="default")
+    assert _same_data(old["dataset"], same) and not _same_data(old["dataset"], terrain_data)
+    assert _previous(old, same, ("terrain",))[1]["terrain"] == old["terrain"]
+    # a summary with runs: they are kept, the other task's too
+    assert _previous(s, same, ("force",))[0] == s["runs"]
+    assert "force" in _previous(s, same, ("force",))[1]
+    assert "force" not in _previous(s, terrain_data, ("force",))[1]

@@ -178,20 +178,20 @@ def _summary_path(reports_dir):
     return os.path.join(reports_dir, "metrics.json")
 
 
-def _runs(previous):
-    """Which run each section of an earlier summary comes from: its ``runs``, or for a
-    summary written before they were recorded, its one dataset for each section it has."""
-    if "runs" in previous:
-        return dict(previous["runs"])
-    return {t: {"dataset": previous["dataset"]} for t in ("force", "terrain")
-            if t in previous and "dataset" in previous}
-
-
 def _same_data(a, b):
     """True if two runs' dataset records name the same data (root, unit, counts, acoustics)."""
-    keys = ("root", "unit", "frames", "clips")
-    return (a is not None and all(a.get(k) == b.get(k) for k in keys)
+    return (a is not None and all(a.get(k) == b.get(k) for k in ("root", "unit", "frames", "clips"))
             and a.get("acoustics", "default") == b.get("acoustics", "default"))
+
+
+def _previous(summary, dataset, tasks):
+    """(runs, old) of an earlier run's ``summary`` before a run on ``dataset`` trains ``tasks``:
+    the run each section is from (``runs``; a summary from before them: its one dataset), and
+    what reproducibility compares with (a task only if its earlier run had the same dataset)."""
+    runs = dict(summary.get("runs") or {t: {"dataset": summary["dataset"]} for t in (
+        "force", "terrain") if t in summary and "dataset" in summary})
+    return runs, {k: v for k, v in summary.items()
+                  if k not in tasks or _same_data(runs.get(k, {}).get("dataset"), dataset)}
 
 
 def run_train(a):
@@ -215,21 +215,17 @@ def run_train(a):
     if os.path.exists(previous):
         with open(previous) as f:
             summary = json.load(f)
-    runs = _runs(summary)
     manifest = getattr(ds, "manifest", {}) or {}
-    summary["dataset"] = {"root": a.data, "unit": manifest.get("unit_seed"),
-                          "source": manifest.get("source"),
-                          "frames": len(ds.frames["t_us"]), "clips": len(ds.clips),
-                          "acoustics": (manifest.get("provenance") or {}).get("acoustics",
-                                                                               "default")}
-    summary["host"] = pipeline.host()
+    dataset = {"root": a.data, "unit": manifest.get("unit_seed"), "source": manifest.get("source"),
+               "frames": len(ds.frames["t_us"]), "clips": len(ds.clips),
+               "acoustics": (manifest.get("provenance") or {}).get("acoustics", "default")}
     # one task only: the other task's section (and its figures) are the earlier run's, and
     # summary["runs"] says which run (dataset, command, times) each section comes from
-    summary["command"] = "make train" if a.cmd == "all" else "python -m tools.train " + a.cmd
     tasks = ("force", "terrain") if a.cmd == "all" else (a.cmd,)
-    # reproducibility: a task's figures are compared only with a run on the same dataset
-    old = {k: v for k, v in summary.items()
-           if k not in tasks or _same_data(runs.get(k, {}).get("dataset"), summary["dataset"])}
+    runs, old = _previous(summary, dataset, tasks)
+    summary["dataset"] = dataset
+    summary["host"] = pipeline.host()
+    summary["command"] = "make train" if a.cmd == "all" else "python -m tools.train " + a.cmd
     os.makedirs(KERAS_DIR, exist_ok=True)
     os.makedirs(a.reports, exist_ok=True)
 
