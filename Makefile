@@ -64,7 +64,8 @@ data: $(VENV)/.installed
 	$(VPY) -m tools.virtual_paw dataset --out $(DATA)
 
 # the shipped models: the tile-flow force network (models/force.*: transfers between paws; 96
-# virtual units, tools/train/tile_flow_run.py), the pixel force network (models/pixels, a model
+# virtual units and 32 of small lattice pitch, --pitch-units: reports/transfer.md "Per-paw
+# transfer"; tools/train/tile_flow_run.py), the pixel force network (models/pixels, a model
 # for one paw: the lowest error on its own unit) from DATA, the terrain network from TDATA (both
 # acoustics; made if absent, used as it is if present: TDATA=data/mypaw for a real paw's
 # clips). reports/training.md, rewritten whole by each
@@ -82,7 +83,7 @@ train: $(TVENV)/.installed
 # the tile-flow force model alone (6-10 min): models/force.* + force_replay.npz,
 # reports/tile_flow.md
 train-tile-flow: $(TVENV)/.installed
-	$(TPY) -m tools.train tile-flow --models models --reports reports
+	$(TPY) -m tools.train tile-flow --models models --reports reports --pitch-units 32:10.3-11.2
 
 grid: $(TVENV)/.installed
 	$(TPY) -m tools.train grid --data $(DATA) --generate --reports reports

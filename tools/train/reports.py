@@ -343,7 +343,8 @@ def tile_flow_section(reports_dir):
     title = body[0].lstrip("# ").strip()
     return (["## Force, shipped model: tile flow", "",
              "`models/force.*` is the tile-flow network (`input.kind` \"tile_flow\"), trained "
-             "across 96 virtual units; the next section's pixel network is `models/pixels/` "
+             "across virtual units (the run's command says which); the next section's pixel "
+             "network is `models/pixels/` "
              "(the lowest error on the paw it was trained on, nonsense on another). From "
              "`%s`:" % title.replace("Tile-flow force model (", "").rstrip(")"), ""]
             + [line.replace("# ", "### ", 1) if line.startswith("# ") else line
