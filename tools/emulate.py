@@ -417,6 +417,27 @@ def format_figures(figures, notes):
 DEFAULT_PNG = os.path.join(REPO, "build", "emulate.png")     # untracked: see .gitignore
 
 
+def _run_cli(args, console):
+    """Stage a flash, settle the tare default and run ``args``: (result, rec, notes)."""
+    from host_emulator import stimulus
+    with tempfile.TemporaryDirectory(prefix="paw-emulate-") as tmp:
+        flash, notes = stage(tmp)
+        for n in notes:
+            console.print("[bold]model[/bold] " + n)
+        if args.tare is None:           # the robot's default: tare in swing if it can
+            has_gait = getattr(stimulus.parse(args.stimulus), "gait", None) is not None
+            args.tare = has_gait and reference_frames(flash, None) is not None
+        tare = reference_frames(flash) if args.tare else None
+        if args.no_live or not console.is_terminal:
+            result, rec, _ = run(args.firmware, args.seconds, args.stimulus, flash=flash,
+                                 costs=args.costs, tare=tare)
+        else:
+            with Live(console) as live:
+                result, rec, _ = run(args.firmware, args.seconds, args.stimulus, live=live,
+                                     flash=flash, costs=args.costs, tare=tare)
+    return result, rec, notes
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tools.emulate", description=__doc__.split("\n")[0])
     ap.add_argument("--firmware", choices=profiles.NAMES, default="4.4")
@@ -436,22 +457,12 @@ def main(argv=None):
     args = ap.parse_args(argv)
     from rich.console import Console
     console = Console(stderr=True)
-    with tempfile.TemporaryDirectory(prefix="paw-emulate-") as tmp:
-        flash, notes = stage(tmp)
-        for n in notes:
-            console.print("[bold]model[/bold] " + n)
-        if args.tare is None:           # the robot's default: tare in swing if it can
-            from host_emulator import stimulus
-            has_gait = getattr(stimulus.parse(args.stimulus), "gait", None) is not None
-            args.tare = has_gait and reference_frames(flash, None) is not None
-        tare = reference_frames(flash) if args.tare else None
-        if args.no_live or not console.is_terminal:
-            result, rec, _ = run(args.firmware, args.seconds, args.stimulus, flash=flash,
-                                 costs=args.costs, tare=tare)
-        else:
-            with Live(console) as live:
-                result, rec, _ = run(args.firmware, args.seconds, args.stimulus, live=live,
-                                     flash=flash, costs=args.costs, tare=tare)
+    from host_emulator import stimulus
+    try:
+        result, rec, notes = _run_cli(args, console)
+    except stimulus.StimulusError as exc:   # a bad --stimulus: one line, as host_emulator run
+        sys.stderr.write("error: %s\n" % exc)
+        return 2
     if result.error:
         console.print(result.error)
     figures = score(result, rec)
