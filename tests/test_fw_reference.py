@@ -139,15 +139,27 @@ def test_force_estimator_feeds_the_model_the_difference(profile):
     assert round(fx) == 100
 
 
+@pytest.mark.parametrize("retaken", [False, True], ids=["taken", "retaken"])
 @pytest.mark.parametrize("profile", list(PROFILES))
-def test_nothing_is_allocated_per_frame_once_the_reference_is_taken(profile):
+def test_nothing_is_allocated_per_frame_once_the_reference_is_complete(profile, retaken):
+    """Once the boot take, or a second take a tare (REQ_TARE) began on a complete reference,
+    is complete. ``apply`` changes the frame in place, so the next frame is not the one before:
+    still = 255 lets every frame in (under the default, the second frame left the boot take
+    waiting, and the test measured a waiting take)."""
     dev = runtime.Device(profile)
     runtime.set_device(dev)
     ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
-    ref = ref_mod.Reference({"frames": 2, "offset": 128}, 45, 30)
+    ref = ref_mod.Reference({"frames": 2, "offset": 128, "still": 255}, 45, 30)
     img = _image(dev, np.full((30, 45), 77))
     for _ in range(2):
         ref.apply(img)
+    assert ref.ready()
+    if retaken:
+        ref.tare()
+        assert not ref.ready()
+        for _ in range(2):
+            ref.apply(img)
+        assert ref.ready()
     before = dev.heap.used
     for _ in range(50):
         ref.apply(img)

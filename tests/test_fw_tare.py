@@ -2,8 +2,9 @@
 the next still frames the reference (not the boot frames), the old one in use meanwhile,
 ``ForceEstimator.tare`` / ``reference_ready`` / ``reference_state``, a model without a
 reference unchanged by a tare, and the take frame's device time (whole-array operations: the
-per-pixel loop took 11.2 ms of the 23 ms frame). The take itself: tests/test_fw_take.py; the
-whole firmware answering the request: tests/test_fw_tare_app.py."""
+per-pixel loop took 11.2 ms of the 23 ms frame). The take itself: tests/test_fw_take.py; no
+allocation per frame once a retaken reference is complete: tests/test_fw_reference.py (with the
+boot take); the whole firmware answering the request: tests/test_fw_tare_app.py."""
 from pathlib import Path
 
 import numpy as np
@@ -107,25 +108,6 @@ def test_a_taking_frame_fits_the_frame_with_room(profile):
     assert max(taking[:7]) < 500, taking        # 392 / 431 us
     assert taking[7] < 1400, taking             # 1,198 / 1,275 us
     assert max(taken) < 100, taken              # two image operations
-
-
-@pytest.mark.parametrize("profile", list(PROFILES))
-def test_nothing_is_allocated_per_frame_once_a_retaken_reference_is_complete(profile):
-    dev = runtime.Device(profile)
-    runtime.set_device(dev)
-    ref_mod = boardlib.load("reference", flash=BOARD, device=dev)
-    ref = ref_mod.Reference({"frames": 2, "offset": 128}, 45, 30)
-    img = _image(np.full((30, 45), 77))
-    for _ in range(2):
-        ref.apply(img)
-    ref.tare()
-    for _ in range(2):
-        ref.apply(img)
-    assert ref.ready()
-    before = dev.heap.used
-    for _ in range(50):
-        ref.apply(img)
-    assert dev.heap.used == before
 
 
 class _Echo:
