@@ -2,9 +2,10 @@
 docs/protocol.md "Tare") under the emulated ulab of every profile: still frames added, a moved
 frame left out and the take waiting, a tare resuming it, a start-over on a moved first frame
 after the resume, a tare while one runs changing nothing; the threshold as the RMS difference
-to the anchor; the old reference in use while a take runs or waits (tile flow and pixels);
-zero features before the boot take completes; no allocation per take frame; the sidecar's
-``input.reference.still``."""
+to the anchor at the frame's gain (the residual off its projection on the anchor: a frame of
+the anchor times 1.03 is still, one with a dot moved is not); the old reference in use while
+a take runs or waits (tile flow and pixels); zero features before the boot take completes; no
+allocation per take frame; the sidecar's ``input.reference.still``."""
 import copy
 import os
 
@@ -102,32 +103,65 @@ def test_a_tare_while_a_take_runs_changes_nothing_and_one_begins_a_take_when_non
 
 
 @pytest.mark.parametrize("profile", PROFILES)
-def test_a_frame_is_still_up_to_an_rms_difference_of_still_dn(profile):
+def test_a_frame_is_still_up_to_an_rms_residual_of_still_dn(profile):
+    """A difference orthogonal to the anchor (pairs of equal anchor pixels, one up and one
+    down) has no gain part: its RMS is the residual's, still up to ``still`` DN exactly."""
     take = boardlib.load("take", flash=BOARD, device=_dev(profile))
     side = boardlib.load("sidecar", flash=BOARD, device=runtime.Device(profile))
     n = 600
-    base = np.random.default_rng(5).integers(0, 256, n)
+    base = np.repeat(np.random.default_rng(5).integers(0, 256, n // 2), 2)
     sign = np.where(np.arange(n) % 2, 1, -1)
     for still, spec in ((side.STILL_DEFAULT, {"frames": 2}), (2.5, {"frames": 2, "still": 2.5}),
-                        (6, {"frames": 2, "still": 6})):
+                        (6, {"frames": 2, "still": 6}), (10, {"frames": 2, "still": 10})):
         d = int(still)
         anchor = np.clip(base, d + 2, 253 - d)          # +-(d + 1) stays in 0..255
         t = take.Take(spec, n)
         t.offer(_u8(anchor))
-        at = anchor + sign * d                      # RMS d: at the threshold for an integer
+        at = anchor + sign * d                      # residual RMS d: at an integer threshold
         over = at.copy()
         over[0] += sign[0]                          # one pixel a DN further: just over
         if d == still:
             assert t.still(_u8(at)) is True, still
             assert t.still(_u8(over)) is False, still
-        else:                                       # 2.5: RMS 2 still, RMS 3 not
-            assert t.still(_u8(at)) is True
-            assert t.still(_u8(anchor + sign * 3)) is False
-    t = take.Take({"frames": 2}, n)                 # differences of +-255 (squares 65025)
+        else:                                       # RMS d still, RMS d + 1 not
+            assert t.still(_u8(at)) is True, still
+            assert t.still(_u8(anchor + sign * (d + 1))) is False, still
+    t = take.Take({"frames": 2}, n)                 # a black anchor: no gain to match
     t.offer(_u8(np.zeros(n)))
     assert t.still(_u8(np.full(n, 255))) is False
     t.offer(_u8(np.full(n, 255)))
     assert t.state == WAITING
+
+
+@pytest.mark.parametrize("profile", PROFILES)
+def test_the_frame_gain_does_not_count_and_a_moved_dot_does(profile, renders):
+    """The measure the firmware uses (the anchor scaled to the frame's gain): an unloaded
+    render at 60x40 times 1.03 or over 1.03 (a ~1-sigma exposure step of the virtual camera
+    between two frames, rounded to DN) is still at the shipped threshold; the same frame with
+    one dot's 5x5 pixels moved by one column is not, though its plain RMS difference (3.5 DN)
+    is hardly more than the gain step's (2.9 DN): the gain-matched residuals are 0.29 and
+    3.49 DN."""
+    take = boardlib.load("take", flash=BOARD, device=_dev(profile))
+    side = boardlib.load("sidecar", flash=BOARD, device=runtime.Device(profile))
+    u0 = renders["unloaded"][0].astype(np.int64)
+    t = take.Take({"frames": 3}, u0.size)
+    t.offer(_u8(u0.ravel()))
+    brighter = np.clip(np.rint(u0 * 1.03), 0, 255)
+    darker = np.rint(u0 / 1.03)
+    plain = float(np.sqrt(np.mean((brighter - u0) ** 2)))
+    assert plain > side.STILL_DEFAULT                        # the plain difference: over it
+    assert t.still(_u8(brighter.ravel())) is True
+    assert t.still(_u8(darker.ravel())) is True
+    # one dot: the brightest pixel's 5x5 patch, moved one column right
+    r, c = np.unravel_index(np.argmax(u0[3:-3, 3:-3]), (u0.shape[0] - 6, u0.shape[1] - 6))
+    r, c = r + 3, c + 3
+    moved = u0.copy()
+    moved[r - 2:r + 3, c - 1:c + 4] = u0[r - 2:r + 3, c - 2:c + 3]
+    assert float(np.sqrt(np.mean((moved - u0) ** 2))) < 1.5 * plain
+    assert t.still(_u8(moved.ravel())) is False
+    assert t.still(_u8(np.clip(np.rint(moved * 1.03), 0, 255).ravel())) is False
+    assert t.offer(_u8(brighter.ravel())) is False and t.n == 2          # added
+    assert t.offer(_u8(moved.ravel())) is False and t.state == WAITING   # left out
 
 
 @pytest.mark.parametrize("profile", PROFILES)
@@ -323,8 +357,9 @@ def test_no_allocation_per_take_frame_of_the_pixel_reference(profile):
     dev = _dev(profile)
     reference = boardlib.load("reference", flash=BOARD, device=dev)
     ref = reference.Reference({"frames": 3, "offset": 128}, 45, 30)
-    a, b = np.full((30, 45), 77), np.full((30, 45), 79)
-    moved = np.full((30, 45), 140)
+    a = np.random.default_rng(9).integers(50, 110, (30, 45))
+    b = a + 1                                   # 1 DN up: mostly a gain, still
+    moved = np.roll(a, 5, axis=1)               # the pattern moved: not still
     for p in (a, b, a):
         ref.apply(_image(p))
     assert ref.ready()

@@ -123,14 +123,16 @@ def test_a_tare_retakes_the_reference_and_the_status_says_so(tmp_path, capsys, k
 @pytest.mark.parametrize("kind, reference", WITH_REFERENCE)
 def test_a_take_of_moving_frames_waits_and_the_status_says_waiting(tmp_path, capsys, kind,
                                                                    reference):
-    """Frames that alternate between two scenes 60 DN apart: every take stops at its second
-    frame (not still against the anchor) and waits; a tare resumes it (``taking``), and the
-    status after the next moved frame says ``waiting``."""
+    """Frames that alternate between two scenes, a ramp of 60-200 DN and the same ramp the
+    other way (a move, not a gain: two flat levels are one gain apart, still to the check):
+    every take stops at its second frame (not still against the anchor) and waits; a tare
+    resumes it (``taking``), and the status after the next moved frame says ``waiting``."""
     from PIL import Image
     scenes = tmp_path / "scenes"
     scenes.mkdir()
-    for name, level in (("a.png", 100), ("b.png", 160)):
-        Image.fromarray(np.full((160, 240), level, np.uint8)).save(scenes / name)
+    ramp = np.tile(np.linspace(60, 200, 240), (160, 1)).astype(np.uint8)
+    for name, img in (("a.png", ramp), ("b.png", ramp[:, ::-1])):
+        Image.fromarray(np.ascontiguousarray(img)).save(scenes / name)
     flash = _flash(tmp_path, kind, reference, logged=True)
     result, rec, _ = emulate.run("4.4", seconds=3.8, flash=flash,
                                  rx=_tare_at(1_500_000) + _tare_at(1_800_000),

@@ -101,12 +101,14 @@ def test_short_swings_reach_ready_and_the_force_is_a_clean_references(profile, s
     """The host tares in every swing until ready (within three); no swing it used holds the
     old host's K + 3 frames; a take that needed more than one swing said ``waiting`` between.
     After ready, the firmware's |F| MAE is within 2.5 N of a clean reference's over the same
-    frames. Measured, 4.4 / 5.0 (clean): seed 3, 1 swing of 160 ms (the take completes on
-    the touch-down's first frame, under 10 DN), 5.20 / 5.26 N (5.44); seed 4, 2 / 3 swings,
-    7.26 / 7.15 N (7.64 / 7.69); seed 6, 2 swings, 7.20 / 7.21 N (5.71 / 5.83: touch-down
-    frames in the take, docs/tare.md). The clean seed-0 walk: 5.8 N over 20 s (README). The
-    old firmware kept its boot reference on these walks (its host never found a swing long
-    enough): 5.2 / 54.2 / 44.0 N over the same frames (4.4; seed 3 boots in a swing)."""
+    frames. Measured with the gain-matched check at 1.7 DN (docs/tare.md) and the force model
+    of 64ae265, 4.4 / 5.0 (clean): seed 3, 2 swings (the touch-down frame now left out),
+    5.61 / 6.01 N (5.72); seed 4, 2 / 2 swings, 8.22 / 8.22 N (8.38 / 8.38); seed 6, 3 / 2
+    swings, 6.75 / 7.25 N (6.85 / 7.25). With the plain 10 DN check on the same model:
+    seed 3 in 1 swing, 4.58 / 5.72; seed 4, 9.98 / 7.48; seed 6, 6.60 / 6.66 N. The old
+    firmware kept its boot reference on these walks (its host never found a swing long
+    enough): 5.2 / 54.2 / 44.0 N over the same frames (4.4, an older model; seed 3 boots in
+    a swing)."""
     result, rec, _ = emulate.run(profile, seconds=6.0, stimulus="virtual:walk,seed=%d" % seed,
                                  tare=K)
     assert result.error is None and result.summary["frames_dropped"] == 0
@@ -132,12 +134,15 @@ def _req(code, t_us):
 @pytest.mark.parametrize("profile", PROFILES)
 def test_a_late_tare_waits_at_the_touch_down_and_resumes_in_the_next_swing(tmp_path, profile):
     """Walk seed 0: swings 0.709-1.030 s and 1.564-1.806 s. The tare 3.5 frames before the
-    first touch-down: its take gets 3 still frames, then the touch-down's first two (|F| 23 and
-    52 N, under 10 DN) and waits at the third; the status asked for 3 frames after the touch-down
-    says ``waiting``; the tare one frame after the next lift-off resumes it, and it completes
-    in that swing (``ready``). |F| MAE after it, 4.4 / 5.0: 8.6 N against 6.2 N for a clean
-    reference (K frames of the first swing), within 3 N; the old firmware's reference (the 8
-    frames after the request: 3 still, 5 loaded, 23-109 N) gives 46.7 N."""
+    first touch-down: its take gets 3 still frames and waits at the touch-down's first frame
+    (the gain-matched check at 1.7 DN admits no loaded frame here; the plain 10 DN check took
+    the first two, |F| 23 and 52 N); the status asked for 3 frames after the touch-down says
+    ``waiting``; the tare one frame after the next lift-off resumes it, and it completes in
+    that swing (``ready``). |F| MAE after it, 4.4 / 5.0, measured with the force model of
+    64ae265: 5.71 / 5.71 N against 5.75 N for a clean reference (K frames of the first swing),
+    held within 0.5 N (the plain 10 DN check: 7.67 N against 5.70, +1.97 N); the old
+    firmware's reference (the 8 frames after the request: 3 still, 5 loaded, 23-109 N) gives
+    46.3 N."""
     host = Host(0)
     g = host.gait
     g.touchdowns(6e6)
@@ -163,7 +168,7 @@ def test_a_late_tare_waits_at_the_touch_down_and_resumes_in_the_next_swing(tmp_p
     before, stopped, resumed = ([x for x in late if x < d1], [x for x in late if d1 <= x < l2],
                                 [x for x in late if x >= l2])
     assert before and resumed and max(resumed) < d2, (before, stopped, resumed)
-    assert len(stopped) <= 2                    # the touch-down frames under 10 DN
+    assert not stopped                          # no touch-down frame in the take
     waiting = [m for m in status if d1 < m.t_device_us < l2 and m.tares == 1]
     assert waiting and waiting[-1].reference == "waiting", [(m.reference, m.tares)
                                                             for m in status]
@@ -178,5 +183,5 @@ def test_a_late_tare_waits_at_the_touch_down_and_resumes_in_the_next_swing(tmp_p
     clean = host.mag_mae(times, host.forces(times, host.swing_frames(every, l1)))
     old_ref = [x for x in every if x > answer.t_device_us][:K]
     old = host.mag_mae(times, host.forces(times, old_ref))
-    assert abs(mae - clean) <= 3.0, (mae, clean)
+    assert abs(mae - clean) <= 0.5, (mae, clean)
     assert old > clean + 30.0, (old, clean)             # the old firmware fails it by far

@@ -126,7 +126,7 @@ def test_the_sidecar_input_is_the_designs():
     assert inp == {"kind": "tile_flow", "shape": [1, 96], "dtype": "float32",
                    "resize": {"method": "area", "width": 60, "height": 40},
                    "tile_flow": {"tiles": [6, 8], "margin": 2, "ridge": 0.001},
-                   "reference": {"frames": 8, "still": 10.0}}
+                   "reference": {"frames": 8, "still": 1.7}}
 
 
 @pytest.mark.parametrize("argv, message", [

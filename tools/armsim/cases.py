@@ -274,6 +274,11 @@ FW_CASES = [
     # anchor in place, its sum of squares by np.dot
     ("fw_take_isub_i16_u8_2400", 16, _TF + "; d = np.zeros(2400, dtype=np.int16)", "d -= b"),
     ("fw_take_dot_i16_2400", 16, "d = np.zeros(2400, dtype=np.int16)", "c = np.dot(d, d)"),
+] + [   # the gain-matched check (tare v3): the difference's dot with the uint8 anchor per
+    # checked frame, the anchor's own dot once per anchor
+    ("fw_take_dot_i16_u8_2400", 16, "d = np.zeros(2400, dtype=np.int16); "
+     "b = np.zeros(2400, dtype=np.uint8)", "c = np.dot(d, b)"),
+    ("fw_take_dot_u8_2400", 16, "b = np.zeros(2400, dtype=np.uint8)", "c = np.dot(b, b)"),
 ]
 
 CASES = LINE_CASES + ULAB_CASES + ALLOC_CASES + INTBUFFER_CASES + FFT_CASES + FW_CASES

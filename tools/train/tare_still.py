@@ -2,9 +2,13 @@
 
     python -m tools.train.tare_still [--units 0-27] [--seeds 0-6] [--seconds 12]
                                      [--presets default,paper,paper-rig] [--after 12]
+                                     [--measure proj|gain|plain] [--save | --load rows.npz]
 
 A take of the force reference (docs/tare.md) admits a frame when its RMS difference to the
-take's first frame (its *anchor*), over the frame at the model's resize, is at most ``still`` DN.
+take's first frame (its *anchor*), over the frame at the model's resize and at the frame's
+gain, is at most ``still`` DN (``rms_proj``: the residual off the projection on the anchor,
+the firmware's since tare v3; ``rms`` the plain difference of tare v2, ``rms_gain`` the anchor
+scaled to the frame's mean, both kept for comparison and judged with ``--measure``).
 This measures that difference on the virtual walk the firmware sees: for each unit, camera
 preset and walk seed, the frames of ``virtual:walk`` (``tools/virtual_paw/stimulus.py``: the
 same gait, the same per-frame random streams ``default_rng([seed, 1, index])``, only the
@@ -43,11 +47,26 @@ def rms_gain(a, b):
     return float(np.sqrt(np.mean(d * d)))
 
 
+def rms_proj(a, b):
+    """RMS (DN) of the frame ``a`` after the best gain on the anchor ``b``: the residual
+    energy of ``d = a - b`` once its projection on ``b`` is removed, ``d.d - (d.b)**2 / b.b``,
+    over the frame's pixels (the firmware's test since tare v3, ``take.Take.still``; here in
+    float64, the board's float32 dots agree to well under 0.01 DN at 60x40)."""
+    b = b.astype(np.float64).ravel()
+    d = a.astype(np.float64).ravel() - b
+    r = float(d @ d - (d @ b) ** 2 / (b @ b))
+    return float(np.sqrt(max(r, 0.0) / d.size))
+
+
+MEASURES = {"plain": (4, 4), "gain": (5, 6), "proj": (7, 8)}   # (still col, loaded col)
+
+
 def walk(unit, seed, preset, seconds, after=12):
     """(still, loaded) of one walk: ``still`` rows (unit, seed, swing index, frames since the
-    anchor, RMS DN, gain-matched RMS DN, log of the frame's mean over the anchor's) of swing
-    frames after the first; ``loaded`` rows (unit, seed, swing index, frames since touchdown
-    (0 = the first frame in stance), RMS DN, true |F| N, gain-matched RMS DN, log mean ratio)
+    anchor, RMS DN, gain-matched RMS DN, log of the frame's mean over the anchor's, projected
+    RMS DN) of swing frames after the first; ``loaded`` rows (unit, seed, swing index, frames
+    since touchdown (0 = the first frame in stance), RMS DN, true |F| N, gain-matched RMS DN,
+    log mean ratio, projected RMS DN)
     of the first ``after`` stance frames after each swing, each against that swing's
     anchor."""
     camera = Camera(unit, preset=preset)
@@ -73,13 +92,14 @@ def walk(unit, seed, preset, seconds, after=12):
         for k, j in enumerate(idx[1:], 1):
             r, g = rms(small[k], anchor), rms_gain(small[k], anchor)
             m = float(np.log(small[k].mean() / anchor.mean()))
+            q = rms_proj(small[k], anchor)
             if j < last:
-                still.append((unit, seed, swing, k, r, g, m))
+                still.append((unit, seed, swing, k, r, g, m, q))
             else:
                 f = float(np.linalg.norm(poses[j, :3]))
-                loaded.append((unit, seed, swing, j - last, r, f, g, m))
+                loaded.append((unit, seed, swing, j - last, r, f, g, m, q))
         swing += 1
-    return np.array(still, np.float64).reshape(-1, 7), np.array(loaded, np.float64).reshape(-1, 8)
+    return np.array(still, np.float64).reshape(-1, 8), np.array(loaded, np.float64).reshape(-1, 9)
 
 
 def run(units, seeds, presets, seconds, after=12, progress=True):
@@ -100,36 +120,38 @@ def run(units, seeds, presets, seconds, after=12, progress=True):
     return out
 
 
-def admitted(loaded, still):
+def admitted(loaded, still, col=8):
     """Loaded frames a threshold ``still`` lets into a take that runs into a touchdown: per
     swing, the frames from touchdown on up to the first one over ``still`` (the take waits
-    there). Returns their rows."""
+    there), by the measure in column ``col`` (8: the firmware's, projected). Returns their
+    rows."""
     keep = []
     for key in {(r[0], r[1], r[2]) for r in loaded}:
         rows = loaded[(loaded[:, 0] == key[0]) & (loaded[:, 1] == key[1])
                       & (loaded[:, 2] == key[2])]
         rows = rows[np.argsort(rows[:, 3])]
         for r in rows:
-            if r[4] > still:
+            if r[col] > still:
                 break
             keep.append(r)
     return np.array(keep, np.float64).reshape(-1, loaded.shape[1])
 
 
-def summary(results, still):
-    """Markdown lines: per preset, the still frames' RMS (max, 99.9 %, median) and how many
-    ``still`` rejects, and the loaded frames it admits (count, max |F|), with the |F| of the
-    first loaded frame it rejects."""
+def summary(results, still, measure="proj"):
+    """Markdown lines: per preset, the still frames' RMS by ``measure`` (``MEASURES``; max,
+    99.9 %, median) and how many ``still`` rejects, and the loaded frames it admits (count,
+    max |F|), with the |F| of the first loaded frame it rejects."""
+    sc, lc = MEASURES[measure]
     lines = ["| preset | still frames | RMS median | 99.9 %% | max | rejected at %.1f | "
              "swings | loaded admitted | their max abs F (N) | min abs F rejected (N) |" % still,
              "|---|---|---|---|---|---|---|---|---|---|"]
     for preset, (s, ld) in results.items():
-        adm = admitted(ld, still)
-        rej = ld[ld[:, 4] > still]
+        adm = admitted(ld, still, lc)
+        rej = ld[ld[:, lc] > still]
         swings = len({(r[0], r[1], r[2]) for r in ld})
         lines.append("| %s | %d | %.2f | %.2f | %.2f | %d | %d | %d | %s | %s |" % (
-            preset, len(s), np.median(s[:, 4]), np.quantile(s[:, 4], 0.999), s[:, 4].max(),
-            int(np.sum(s[:, 4] > still)), swings, len(adm),
+            preset, len(s), np.median(s[:, sc]), np.quantile(s[:, sc], 0.999), s[:, sc].max(),
+            int(np.sum(s[:, sc] > still)), swings, len(adm),
             "%.1f" % adm[:, 5].max() if len(adm) else "-",
             "%.1f" % rej[:, 5].min() if len(rej) else "-"))
     return lines
@@ -153,20 +175,27 @@ def main(argv=None):
     ap.add_argument("--after", type=int, default=12)
     ap.add_argument("--still", type=float, default=None,
                     help="threshold to judge (default: the shipped sidecar's)")
+    ap.add_argument("--measure", default="proj", choices=sorted(MEASURES),
+                    help="the stillness measure judged (proj: the firmware's)")
+    ap.add_argument("--load", default=None, help="judge the rows of this .npz (no walk)")
     ap.add_argument("--save", default=None, help="write the rows to this .npz")
     args = ap.parse_args(argv)
     presets = args.presets.split(",")
     for p in presets:
         if p not in PRESETS:
             ap.error("--presets: %r is not one of %s" % (p, ", ".join(PRESETS)))
-    res = run(_range(args.units), _range(args.seeds), presets, args.seconds, args.after)
+    if args.load:
+        z = np.load(args.load)
+        res = {p: (z["%s_still" % p], z["%s_loaded" % p]) for p in presets}
+    else:
+        res = run(_range(args.units), _range(args.seeds), presets, args.seconds, args.after)
     if args.save:
         np.savez(args.save, **{"%s_%s" % (p, k): v for p, (s, ld) in res.items()
                                for k, v in (("still", s), ("loaded", ld))})
     still = args.still
     if still is None:
         still = tile_flow_data.spec()["reference"].get("still", 0.0)
-    print("\n".join(summary(res, still)))
+    print("\n".join(summary(res, still, args.measure)))
     return 0
 
 

@@ -37,10 +37,11 @@ MARGIN = 2
 RIDGE = 1e-3
 REFERENCE_FRAMES = 8
 # input.reference.still: a take's frame is still when its RMS difference (DN) to the take's
-# first frame at 60x40 is at most this; measured on the virtual walk (docs/tare.md,
-# python -m tools.train.tare_still): no still frame of 81,396 rejected on any camera preset
-# (max 8.90 DN, paper), 1.1 DN to spare; its price, the loaded frames it lets in, is there
-STILL = 10.0
+# first frame at 60x40, at the frame's gain (the residual off its projection on the anchor,
+# board/lib/take.py), is at most this; measured on the virtual walk (docs/tare.md,
+# python -m tools.train.tare_still): no still frame of 33,068 per camera preset rejected
+# (max 1.49 DN, paper), 0.21 DN to spare; at a touch-down it admits at most the first frame
+STILL = 1.7
 N_FEATURES = 2 * TILES[0] * TILES[1]
 FEATURE_VERSION = 1
 # set C' of reports/transfer.md ("More units at the same frame budget"): 96 units, 400 frames
