@@ -45,7 +45,7 @@ def test_after_a_tare_the_next_still_frames_are_the_reference_not_the_boot_frame
     noise = rng.integers(-2, 3, (9, 30, 45))            # RMS < 2 DN: still frames
     boots = np.clip(boot + noise[:5], 0, 255)
     swings = np.clip(swing + noise, 0, 255)
-    ref = ref_mod.Reference({"frames": 5, "offset": 128}, 45, 30)
+    ref = ref_mod.Reference({"frames": 5, "offset": 128, "still": 4.0}, 45, 30)
     for k in range(4):
         assert np.all(_pixels(_run(ref, boots[k])) == 128)     # boot: the offset
     assert not ref.ready()
@@ -74,7 +74,7 @@ def test_a_tare_while_a_take_runs_changes_nothing():
     rng = np.random.default_rng(6)
     base = rng.integers(20, 236, (30, 45)).astype(np.int32)
     frames = base + rng.integers(-2, 3, (3, 30, 45))
-    ref = ref_mod.Reference({"frames": 3, "offset": 128}, 45, 30)
+    ref = ref_mod.Reference({"frames": 3, "offset": 128, "still": 4.0}, 45, 30)
     _run(ref, frames[0])
     _run(ref, frames[1])
     ref.tare()                          # the boot take runs: its two frames kept
@@ -88,12 +88,14 @@ def test_a_taking_frame_fits_the_frame_with_room(profile):
     """Device time of the take frames of the 45x30 reference (K = 8, still frames), central
     costs: the old per-pixel loop took 11,201 / 11,295 us a frame on 4.4 / 5.0, whole-array
     operations 882 / 921 (the mean rebuilt every frame); the take of v2: the anchor 265 / 287,
-    a checked frame 392 / 431, the last (check and mean) 1,198 / 1,275."""
+    a checked frame 392 / 431, the last (check and mean) 1,198 / 1,275; the gain-matched check
+    of v3 (two dots more on a checked frame, the anchor's own once): the anchor 391 / 412, a
+    checked frame 565 / 590, the last 1,329 / 1,387."""
     dev = runtime.Device(profile)
     runtime.set_device(dev)
     board = boardlib.board(BOARD, dev)
     ref_mod = board.module("reference")
-    ref = ref_mod.Reference({"frames": 8, "offset": 128}, 45, 30)
+    ref = ref_mod.Reference({"frames": 8, "offset": 128, "still": 4.0}, 45, 30)
     rng = np.random.default_rng(0)
     base = rng.integers(20, 236, (30, 45))
     spent = []
@@ -105,8 +107,8 @@ def test_a_taking_frame_fits_the_frame_with_room(profile):
             spent.append(dev.now_us() - t0)
     assert ref.ready()
     taking, taken = spent[:8], spent[8:]
-    assert max(taking[:7]) < 500, taking        # 392 / 431 us
-    assert taking[7] < 1400, taking             # 1,198 / 1,275 us
+    assert max(taking[:7]) < 650, taking        # 565 / 590 us
+    assert taking[7] < 1500, taking             # 1,329 / 1,387 us
     assert max(taken) < 100, taken              # two image operations
 
 
@@ -119,17 +121,21 @@ class _Echo:
         return [p[0, 0], p[15, 20], p[29, 44]]
 
 
-def _frame(level):
+def _frame(level, lower=None):
+    """A flat frame; with ``lower``, its lower half at that level (a pattern, not a gain: two
+    flat frames are one gain apart, still to the take's gain-matched check)."""
     from host_emulator.openmv import image
-    return image.Image(240, 160, image.GRAYSCALE,
-                       buffer=bytearray(np.full((160, 240), level, np.uint8).tobytes()))
+    px = np.full((160, 240), level, np.uint8)
+    if lower is not None:
+        px[80:] = lower
+    return image.Image(240, 160, image.GRAYSCALE, buffer=bytearray(px.tobytes()))
 
 
 def _contract(reference=True):
     c = {"input": {"resize": {"method": "nearest", "width": 45, "height": 30}},
          "output": {"scaling": {"min": [0, 0, 0], "max": [255, 255, 255]}}}
     if reference:
-        c["input"]["reference"] = {"frames": 2, "offset": 128}
+        c["input"]["reference"] = {"frames": 2, "offset": 128, "still": 4.0}
     return c
 
 
@@ -147,7 +153,7 @@ def test_the_estimator_tare_retakes_its_reference(profile):
     assert est.tare() is True
     assert est.reference_ready() is False and est.reference_state() == 1   # REF_TAKING
     assert round(est.estimate(_frame(100))[0]) == 78          # the take's anchor: the old one
-    assert round(est.estimate(_frame(120))[0]) == 98          # moved: left out, the take waits
+    assert round(est.estimate(_frame(120, 60))[0]) == 98      # moved: left out, the take waits
     assert est.reference_state() == 3                         # REF_WAITING
     assert est.tare() is True                                 # resumed
     assert tuple(est.estimate(_frame(101))) == (128, 128, 128)   # still: the new one at once
@@ -172,7 +178,7 @@ MP_TAKE = """
 import json, image
 from ulab import numpy as np
 import reference
-ref = reference.Reference({"frames": 3, "offset": 128}, 45, 30)
+ref = reference.Reference({"frames": 3, "offset": 128, "still": 4.0}, 45, 30)
 ready = []
 for k in range(7):
     if k == 3:
