@@ -22,7 +22,7 @@ from tools.benchmarks import tile_flow
 
 FRAME_US = 1e6 / 43
 # the robot's walk: seed 0's gait has swings of 204-448 ms, room for the tare (the shipped
-# model's K = 8 reference frames + 3 frame periods, 256 ms; tools.emulate.SwingTare); seed 4's
+# model's K = 8 reference frames + 3 frame periods, 256 ms; tools.swing_tare.SwingTare); seed 4's
 # (106-174 ms) has none, so a robot on it could not tare in a swing
 WALK = "virtual:walk,seed=0"
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tools import emulate
+from tools import emulate, swing_tare
 from tools.pawlink.protocol import P, request_frame
 
 REPO = Path(__file__).resolve().parents[1]
@@ -192,7 +192,7 @@ def test_a_tare_without_a_reference_is_harmless_and_answered_none(tmp_path, kind
 @pytest.mark.parametrize("kind, reference", WITH_REFERENCE)
 def test_the_walk_host_tares_in_a_swing_and_the_reference_frames_are_unloaded(tmp_path, capsys,
                                                                                 kind, reference):
-    """The robot's tares in swing (``emulate.SwingTare``): the take that completes is K frames
+    """The robot's tares in swing (``swing_tare.SwingTare``): the take that completes is K frames
     of the foot in the air, whatever the boot take held (this walk loads the paw at boot)."""
     flash = _flash(tmp_path, kind, reference, logged=True)
     result, rec, _ = emulate.run("4.4", seconds=4.0, flash=flash, tare=K,
@@ -225,7 +225,7 @@ def test_the_walk_host_skips_a_swing_too_short_for_the_reference():
     t0, stance = gait.steps["t0"], gait.steps["stance"]
     swings = [(t0[k] + stance[k], t0[k + 1]) for k in range(len(t0) - 1)]
     for frames in (8, 12):         # 12: the first swings (321, 242, 246 ms) are too short
-        lift, down = emulate.SwingTare(frames).first_swing(source, 0.5e6)
+        lift, down = swing_tare.SwingTare(frames).first_swing(source, 0.5e6)
         need = (frames + 3) * FRAME_US
         assert down - lift >= need
         earlier = [s for s in swings if s[0] >= 0.5e6 and s[0] < lift]
@@ -233,8 +233,8 @@ def test_the_walk_host_skips_a_swing_too_short_for_the_reference():
         assert len(earlier) == (0 if frames == 8 else 3)
     # 64 frames need 67 periods (1.56 s): no swing of this walk is that long (at most 45 %
     # of a step of 1 s)
-    assert emulate.SwingTare(64).first_swing(source, 0.5e6, within_us=20e6) is None
+    assert swing_tare.SwingTare(64).first_swing(source, 0.5e6, within_us=20e6) is None
     with pytest.raises(ValueError, match="tare: frames=0, wanted an integer in 1..64"):
-        emulate.SwingTare(0)
+        swing_tare.SwingTare(0)
     with pytest.raises(ValueError, match="has no contact schedule"):
-        emulate.SwingTare(8).first_swing(object(), 0)
+        swing_tare.SwingTare(8).first_swing(object(), 0)

@@ -5,7 +5,7 @@ emulator, with the shipped tile-flow model (K = 8 reference frames, ``input.refe
 - walks whose swings are all shorter than the old host's 11 frames (seeds 3, 4 and 6 of
   ``virtual:walk``: the robot's host of the old firmware never sent a tare there and the boot
   reference, taken in stance, stayed) reach ``ready`` within three swings of
-  ``tools.emulate.SwingTare`` (a tare early in every swing until a status says ready), and the
+  ``tools.swing_tare.SwingTare`` (a tare early in every swing until a status says ready), and the
   force after it is as good as a clean reference's;
 - a tare sent late in a swing, 3.5 frames before the touch-down: the take waits at the
   touch-down (the status asked for after it says ``waiting``), the next swing's tare resumes

@@ -11,7 +11,7 @@ presets: the calibrated paw) with the force model of ``--models`` (a folder with
 A model with ``input.reference`` (pixels or tile flow) takes its reference from the first
 frames after boot, which on the walk come under load (the firmware is up at 0.56 s, the first
 stance starts at 0.1-0.4 s); so the robot's side sends REQ_TARE in the first swing after the
-hello with room for the reference's K frames (``tools.emulate.SwingTare``), and the paw
+hello with room for the reference's K frames (``tools.swing_tare.SwingTare``), and the paw
 retakes it there (``tare=False``: the boot reference kept). The terrain figures are the
 firmware's terrain messages scored against the walk's impacts (``tools.emulate.score``).
 Figures go to stdout and, with ``--json``, to a file.
