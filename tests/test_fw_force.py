@@ -24,7 +24,6 @@ import pytest
 from host_emulator import boardlib, runtime
 from tests.pixel_models import stage_pixels
 from tools import emulate
-from tools.pawlink.protocol import P
 from tools.virtual_paw.stimulus import make
 from host_emulator.profiles import NAMES as PROFILES
 
@@ -87,8 +86,8 @@ def test_force_messages_equal_tflm_on_the_same_frames(profile, tmp_path):
 
 def _shipped_run(profile, tare_at, seconds=2.6):
     """The shipped force model on the walk: per estimate call (the 60x40 frame the firmware
-    resized, the model's input vector, the force sent, whether the reference is ready after
-    the call); the estimator is tared at call ``tare_at``."""
+    resized, the model's input vector, the force sent, reference_ready after the call); the
+    estimator is tared at call ``tare_at``."""
     from tools.benchmarks import firmware as bench
     calls = []
 
@@ -102,7 +101,7 @@ def _shipped_run(profile, tare_at, seconds=2.6):
             out = estimate(self, img)
             frame = np.frombuffer(bytes(img.bytearray()), np.uint8)
             calls.append((frame.copy(), np.array(self.flow.vector.tolist()), list(out),
-                          self.reference_state() == P.REF_READY))
+                          self.reference_ready()))
             return out
         est.estimate = wrapped
 

@@ -279,14 +279,14 @@ def test_the_estimator_reports_the_take_state(renders):
         big = np.repeat(np.repeat(small, 4, axis=0), 4, axis=1)   # area 4x4 -> small again
         return image.Image(240, 160, image.GRAYSCALE, buffer=bytearray(big.tobytes()))
     u0, u1, _ = renders["unloaded"]
-    assert est.reference_state() == TAKING
+    assert est.reference_state() == TAKING and est.reference_ready() is False
     est.estimate(frame(u0))
     est.estimate(frame(u1))
-    assert est.reference_state() == READY
+    assert est.reference_state() == READY and est.reference_ready() is True
     assert est.tare() is True and est.reference_state() == TAKING
     est.estimate(frame(u0))
     est.estimate(frame(renders["loaded"]))
-    assert est.reference_state() == WAITING
+    assert est.reference_state() == WAITING and est.reference_ready() is False
 
 
 @pytest.mark.parametrize("profile", PROFILES)

@@ -1,6 +1,6 @@
 """The tare (REQ_TARE) in the firmware's parts under the emulator: ``Reference.tare`` makes
 the next still frames the reference (not the boot frames), the old one in use meanwhile,
-``ForceEstimator.tare`` / ``reference_state``, a model without a
+``ForceEstimator.tare`` / ``reference_ready`` / ``reference_state``, a model without a
 reference unchanged by a tare, and the take frame's device time (whole-array operations: the
 per-pixel loop took 11.2 ms of the 23 ms frame). The take itself: tests/test_fw_take.py; no
 allocation per frame once a retaken reference is complete: tests/test_fw_reference.py (with the
@@ -145,19 +145,19 @@ def test_the_estimator_tare_retakes_its_reference(profile):
     runtime.set_device(dev)
     force = boardlib.load("force", flash=BOARD, device=dev)
     est = force.ForceEstimator(_contract(), _Echo())
-    assert est.reference_state() == 1                         # REF_TAKING (boot)
+    assert est.reference_ready() is False
     for _ in range(2):                  # the boot reference: under load (level 150)
         assert tuple(est.estimate(_frame(150))) == (128, 128, 128)
-    assert est.reference_state() == 2                         # REF_READY
+    assert est.reference_ready() is True and est.reference_state() == 2     # REF_READY
     assert round(est.estimate(_frame(100))[0]) == 78          # 100 - 150 + 128
     assert est.tare() is True
-    assert est.reference_state() == 1                         # REF_TAKING
+    assert est.reference_ready() is False and est.reference_state() == 1   # REF_TAKING
     assert round(est.estimate(_frame(100))[0]) == 78          # the take's anchor: the old one
     assert round(est.estimate(_frame(120, 60))[0]) == 98      # moved: left out, the take waits
     assert est.reference_state() == 3                         # REF_WAITING
     assert est.tare() is True                                 # resumed
     assert tuple(est.estimate(_frame(101))) == (128, 128, 128)   # still: the new one at once
-    assert est.reference_state() == 2
+    assert est.reference_ready() is True
     assert round(est.estimate(_frame(110))[0]) == 137         # 110 - 101 + 128
 
 def test_a_tare_without_a_reference_changes_nothing():
@@ -165,10 +165,11 @@ def test_a_tare_without_a_reference_changes_nothing():
     runtime.set_device(dev)
     force = boardlib.load("force", flash=BOARD, device=dev)
     est = force.ForceEstimator(_contract(reference=False), _Echo())
-    assert est.reference_state() is None
+    assert est.reference_ready() is None
     assert round(est.estimate(_frame(90))[0]) == 90
     assert est.tare() is False
-    assert est.reference is None and est.reference_state() is None
+    assert est.reference is None and est.reference_ready() is None
+    assert est.reference_state() is None
     assert round(est.estimate(_frame(90))[0]) == 90
 
 

@@ -16,7 +16,6 @@ import pytest
 from tools.benchmarks import firmware as bench
 from tools.benchmarks import tile_flow as tfb
 from tools.tflm_reference import TFLM
-from tools.pawlink.protocol import P
 from tools.train import tile_flow as numpy_flow
 
 PROFILES = ("4.4", "4.6", "5.0")
@@ -39,7 +38,7 @@ def still_models(models):
 
 def run(profile, seconds=2.6):
     """Per estimate call: (60x40 frame as the firmware resized it, the model's input vector,
-    the force sent, whether the reference is ready after the call)."""
+    the force sent, reference_ready after the call)."""
     calls = []
 
     def setup(board):
@@ -49,11 +48,11 @@ def run(profile, seconds=2.6):
         def wrapped(self, img):
             if len(calls) == TARE_AT:
                 assert self.tare() is True
-                assert self.reference_state() != P.REF_READY
+                assert self.reference_ready() is False
             out = estimate(self, img)
             frame = np.frombuffer(bytes(img.bytearray()), np.uint8)
             calls.append((frame.reshape(40, 60).copy(), np.array(self.flow.vector.tolist()),
-                          list(out), self.reference_state() == P.REF_READY))
+                          list(out), self.reference_ready()))
             return out
         est.estimate = wrapped
 

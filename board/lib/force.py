@@ -84,6 +84,13 @@ class ForceEstimator:
         self.reference.tare()
         return True
 
+    def reference_ready(self):
+        """None for a model without a reference, else whether one is in use with no take in
+        progress."""
+        if self.reference is None:
+            return None
+        return self.reference.ready()
+
     def reference_state(self):
         """None for a model without a reference, else the take's ``protocol.REF_TAKING`` /
         ``REF_WAITING`` / ``REF_READY``."""

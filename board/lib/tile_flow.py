@@ -48,6 +48,7 @@ The estimator the app holds (``force.estimator`` returns it for ``input.kind`` "
     est = TileFlowEstimator(contract, model)
     fx, fy, fz = est.estimate(sensor.snapshot())   # est.out, reused
     est.tare()              # REQ_TARE: begin a take, resume a waiting one (True)
+    est.reference_ready()   # False while a take is in progress
     est.reference_state()   # protocol.REF_TAKING / REF_WAITING / REF_READY
 
 Host API (training, through ``host_emulator.boardlib``; the same code computes the training
@@ -357,6 +358,9 @@ class TileFlowEstimator:
         until it completes): True."""
         self.flow.tare()
         return True
+
+    def reference_ready(self):
+        return self.flow.ready()
 
     def reference_state(self):
         """``protocol.REF_TAKING`` / ``REF_WAITING`` / ``REF_READY``: the take's state."""
