@@ -508,3 +508,18 @@ def test_a_copy_that_fails_midway_leaves_the_old_firmware(tmp_path, profile, mon
         assert after["files"] == before["files"] and not after["staging"]
     finally:
         dev.close()
+
+
+def test_deploy_mpy_refuses_a_file_the_device_would_not_import(openmv_device, tmp_path):
+    # native code makes mpy-cross write an arch and a sub-version: 4.4 (MicroPython 1.19) reads
+    # them as feature flags and refuses it; the virtual device's interpreter is x64, so 4.6 and
+    # 5.0 refuse its arch (tools.flash.mpy_refusal; tests/test_fw_compile.py has each rule)
+    board, models = small_firmware(tmp_path)
+    (board / "lib" / "app.py").write_text("import micropython\n@micropython.native\n"
+                                          "def f(x):\n    return x + 1\n")
+    with pytest.raises(deploy.DeployError,
+                       match=r"^lib/app\.mpy: OpenMV .* would refuse it: incompatible .mpy"):
+        deploy.deploy(openmv_device.port, mpy=True, resume=True, board=board, models=models,
+                      out=lambda s: None)
+    assert not (openmv_device.root / "lib").exists()           # nothing was copied
+    assert not (openmv_device.root / ".deploy").exists()

@@ -39,8 +39,8 @@ from pathlib import Path
 from tools.deploy_device import (COMMIT, HASH, MKDIRS, PROBE, RMTREE, STAGE, DeployError,
                                  Device, port_exists)
 from tools.deploy_hello import hello, hello_request, read_hello
-from tools.flash import (MPY_CROSS, REPO, TASKS, compile_mpy, model_source, sha256, sidecars,
-                         stage)
+from tools.flash import (MPY_CROSS, REPO, TASKS, compile_mpy, model_source, mpy_refusal, sha256,
+                         sidecars, stage)
 
 # the deploy's parts, under the names callers and tests use (tools.budget: stage, compile_mpy)
 __all__ = ["COMMIT", "HASH", "MKDIRS", "MPY_CROSS", "PROBE", "REPO", "RMTREE", "STAGE", "TASKS",
@@ -98,6 +98,21 @@ def check_device(dev, sizes):
                               "device's flash has %d free; delete old files from it"
                               % (need, info["bsize"], info["bfree"]))
     return info
+
+
+def check_mpy(files, info):
+    """Raise DeployError, before anything is copied, for a staged .mpy the device would not
+    import (``tools.flash.mpy_refusal`` against its ``sys.implementation._mpy``): the board
+    would otherwise boot into an ImportError."""
+    mpys = [(p, f) for p, f in files if p.endswith(".mpy")]
+    if not mpys or info.get("mpy") is None:
+        return
+    for p, f in mpys:
+        with open(f, "rb") as fh:
+            why = mpy_refusal(fh.read(4), info["mpy"], sub_versioned=info["profile"] != "4.4")
+        if why:
+            raise DeployError("%s: OpenMV %s would refuse it: %s; deploy without MPY=1 (the "
+                              "board compiles .py itself)" % (p, _v(info["omv"]), why))
 
 
 def blocks_needed(sizes, bsize):
@@ -196,6 +211,7 @@ def deploy(port, mpy=False, resume=False, board=None, models=None, out=print):
             probe.get("pending") or probe.get("staging")) else probe["files"]
         want, changed, stale = plan(files, on_device)
         info = check_device(dev, [Path(f).stat().st_size for _, f in changed])
+        check_mpy(files, info)
         out("device: OpenMV %s (profile %s) on %s, flash at %s, %s bytes free; %d of %d files "
             "changed (%d bytes), %d to remove"
             % (_v(info["omv"]), info["profile"], port, info["cwd"], info["free"],

@@ -130,7 +130,8 @@ WALK = """def walk(p, file, folder=None):
 # deploy owns with its size and SHA-256; whether a committed deploy is unfinished.
 PROBE = ("""
 import sys, os, json, hashlib, binascii
-r = {"impl": sys.implementation.name, "omv": None, "cwd": os.getcwd()}
+r = {"impl": sys.implementation.name, "omv": None, "cwd": os.getcwd(),
+     "mpy": getattr(sys.implementation, "_mpy", None)}
 try:
     import omv
     r["omv"] = [omv.version_major, omv.version_minor, omv.version_patch]

@@ -82,6 +82,42 @@ def compile_mpy(src, dst):
         raise FlashError("mpy-cross %s: %s" % (src, (out.stderr or out.stdout).strip()))
 
 
+# .mpy loading (``mp_raw_code_load``, ``py/persistentcode.c`` of the fork at v1.19-omv-r6
+# (OpenMV v4.4.2, ``src/micropython@887c1343``), v1.24.62 (v4.6.20, ``@827c2b85``) and upstream
+# v1.27.0 (v5.0.0's fork commit is not in the mirror)): byte 1 must be MPY_VERSION (6 on all
+# three); byte 2 is the native arch << 2 plus, on 1.19, feature flags that must be 0, and from
+# 1.20 a sub-version (3) checked only when the file has an arch (native code); byte 3, the
+# small-int bits, at most the port's (31 on the Cortex-M7). The device's own value is
+# ``sys.implementation._mpy``: version | (flags or sub-version | arch << 2) << 8.
+ARCHS = ("none", "x86", "x64", "armv6", "armv6m", "armv7m", "armv7em", "armv7emsp",
+         "armv7emdp")
+
+
+def mpy_refusal(header, device_mpy, sub_versioned=True, small_int_bits=31):
+    """Why a device whose ``sys.implementation._mpy`` is ``device_mpy`` would refuse to import
+    a .mpy starting with ``header`` (its first 4 bytes), as the loader's error text, or None.
+    ``sub_versioned``: MicroPython 1.20+ (OpenMV 4.5+); 1.19 (OpenMV 4.4) reads those two
+    bits as feature flags that must be 0."""
+    header = bytes(header[:4])
+    if len(header) < 4 or header[0:1] != b"M" or header[1] != device_mpy & 0xFF:
+        return "incompatible .mpy file (not a .mpy of version %d)" % (device_mpy & 0xFF)
+    arch, low = header[2] >> 2, header[2] & 3
+    dev_low, dev_arch = (device_mpy >> 8) & 3, (device_mpy >> 10) & 0x0F
+    # 1.19: the flags, always, against MPY_FEATURE_FLAGS (0); 1.20+: for native code only
+    want = dev_low if sub_versioned else 0
+    if ((arch or not sub_versioned) and low != want) or header[3] > small_int_bits:
+        return "incompatible .mpy file (feature byte 0x%02x, the device's 0x%02x)" % (
+            header[2], (device_mpy >> 8) & 0xFF)
+    thumb = 4 <= dev_arch <= 8                  # ARMV6M..ARMV7EMDP: any thumb arch up to its own
+    if arch and not (4 <= arch <= dev_arch if thumb else arch == dev_arch):
+        return "incompatible .mpy arch (%s, the device runs %s)" % (_arch(arch), _arch(dev_arch))
+    return None
+
+
+def _arch(code):
+    return ARCHS[code] if code < len(ARCHS) else "arch %d" % code
+
+
 def stage(out, board=None, models=None, mpy=False, chosen=None, config=None, missing_ok=False):
     """Write the flash image into ``out``; return ``[(flash path, host file)]`` in copy order.
 
