@@ -287,8 +287,9 @@ def plot(figures, path):
                    c=["g" if m.label == k else "r" for _, k, m in matched],
                    label="terrain message (green: correct)")
     ax.set_yticks(range(len(names)), names)
+    ax.set_ylim(-0.5, len(names) - 0.5 + 0.5)     # headroom: the legend covers no marker
     ax.set_xlabel("device time (s)")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=90)
