@@ -93,7 +93,7 @@ grid: $(TVENV)/.installed
 # docs/calibration.md), table in reports/calibration.md; the training run itself goes to
 # build/calibration (shipped models untouched). A dataset made with other acoustics, another
 # camera or another rig is replaced (tools/virtual_paw/provenance.py).
-.PHONY: calibration calibration-table calibrate-paw calibration-terrain
+.PHONY: calibration calibration-table calibrate-paw gain-paw calibration-terrain
 CALIB     := build/calibration
 PAW       ?=
 FRAMES    ?= 400
@@ -147,6 +147,12 @@ calibration-table: $(VENV)/.installed
 calibrate-paw: $(TVENV)/.installed
 	$(TPY) -m tools.train calibrate --model models/force.tflite --data $(PAW) --frames $(FRAMES) \
 		--out models/$(notdir $(PAW))
+
+# a new paw, no labelled frame: one force gain from a pawlink CSV of it standing still
+# (STAND=stand.csv, FZ=the foot's known vertical load in N) -> models/<name of STAND>
+gain-paw: $(VENV)/.installed
+	$(VPY) -m tools.train gain --model models/force.tflite --csv $(STAND) --fz $(FZ) \
+		--out models/$(basename $(notdir $(STAND)))
 
 preview: $(VENV)/.installed
 	$(VPY) -m tools.virtual_paw preview --out reports/virtual_paw_preview.png

@@ -12,6 +12,7 @@ Subcommands::
     walk --models DIR --units 0,20,21 [--seconds 10] [--camera P --acoustics P]
                                                         firmware under the emulator on several
                                                         virtual paws
+    gain --model M --unit U|--csv F --out DIR          one force gain from the paw standing
     calibration-table --metrics M.json [--before B.json] --out reports/calibration.md
                                                        paper vs virtual paw
     export --task force|terrain --data DIR --models models [--int8]   re-export build/train/*.keras
@@ -104,8 +105,9 @@ def _args(argv):
     w.add_argument("--acoustics", default="default", choices=("default", "paper"),
                    help="the walk's acoustics (paper: microphone.CALIBRATED)")
     w.add_argument("--json", help="also write the figures to this file")
-    from tools.train import tile_flow_cli
+    from tools.train import gain, tile_flow_cli
     tile_flow_cli.add_parser(sub)
+    gain.add_parser(sub)
     t = sub.add_parser("calibration-table",
                        help="the virtual paw against the paper (reports/calibration.md)")
     t.add_argument("--metrics", required=True,
@@ -430,14 +432,15 @@ def main(argv=None):
     a = _args(argv)
     from tools.dataset import DatasetError
     from tools.pawlink.cli import run_command
+    from tools.train import gain
     from tools.train.export import ExportCheckError
     run = {"all": run_train, "force": run_train, "terrain": run_train, "grid": run_grid,
            "calibrate": run_calibrate, "export": run_export,
            "calibration-table": run_calibration_table, "walk": run_walk,
-           "tile-flow": run_tile_flow}[a.cmd]
+           "tile-flow": run_tile_flow, "gain": gain.run}[a.cmd]
     return run_command(lambda: run(a), [
         (DatasetError, 2, "error: bad dataset: %s"),
-        (CliError, 2, "error: %s"),
+        ((CliError, gain.GainError), 2, "error: %s"),
         (ExportCheckError, 3, "error: export check failed, no model written: %s"),
     ])
 

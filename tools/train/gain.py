@@ -1,0 +1,323 @@
+"""``python -m tools.train gain``: one force gain for a new paw from frames of it standing.
+
+    python -m tools.train gain --model models/force.tflite --unit 25 --out build/gain/u25
+    python -m tools.train gain --model models/force.tflite --csv standing.csv --fz 93.5 --out DIR
+
+A sole's silicone stiffness k is a gain no frame shows (the image depends on F / k only:
+``tools/virtual_paw/elastic.py``; reports/transfer.md, "Per-paw transfer"), so a new paw is
+checked against a known load: a robot standing still puts a known vertical load on each foot
+(statics: its mass, centre of mass and foot positions; exactly determinate on three feet). One
+gain g through the origin is fitted on fz over all standing frames, g = sum(known * est) /
+sum(est^2), and applied through the sidecar: ``output.scaling`` min and max times g, so the
+firmware's ``force = min + (max - min) * output`` (``board/lib/force.py``, ``tile_flow.py``)
+is g times the whole force, with no firmware change and no retraining. Writes
+``OUT/force.tflite`` (a copy of ``--model``) and ``OUT/force.json`` (the sidecar, scaled, with
+``provenance.gain``).
+
+- ``--unit U``: the virtual paw U (``tools.virtual_paw.camera.Camera``) rendered unloaded for
+  the tare (the sidecar's K reference frames), then standing (:func:`standing`: foot flat with
+  a small sway, small shear, fz at each of ``--loads`` with a standing robot's fluctuation),
+  the frames run through the firmware's estimator under the emulator
+  (``tools.features.firmware_estimates``: the sidecar read by ``board/lib/sidecar.py``,
+  ``backend.Model``, ``force.estimator``); "after" is the firmware again on the new sidecar.
+- ``--csv FILE``: a pawlink recording of the real paw standing (``pawlink record --csv``; its
+  ``force`` rows are the firmware's estimates with ``--model``'s sidecar), with the known load
+  ``--fz N`` for every row or ``--fz-column NAME`` per row (rows with an empty cell are left
+  out, so the standing rows can be marked). When the recording has status rows, only the force
+  rows after the first status saying the reference is ``ready`` count (the tare is taken with
+  the foot in the air before the robot stands).
+
+Every problem (no frames, all-zero estimates, g outside 0.5..2, a missing column or file) is a
+:class:`GainError` whose text is the one line the command prints, naming the place.
+"""
+import csv
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+LOADS = (60.0, 90.0, 120.0)     # N: the default known loads (the walk's peaks are 60-130 N)
+FRAMES = 40                     # standing frames per load (about 1 s at 43 FPS)
+G_RANGE = (0.5, 2.0)            # a gain outside this is a wrong load, tare or model
+FPS = 43.0
+# a standing robot: the body sways (roll, pitch within +-SWAY_DEG), the feet carry a little
+# shear (fx, fy within +-SHEAR of the load) and the load fluctuates (+-FLUCT, plus NOISE rms)
+SWAY_DEG = 1.5
+SHEAR = 0.03
+FLUCT = 0.02
+NOISE = 0.005
+STANDING_TAG = 0x57A4       # keeps the standing draws apart from other streams of a seed
+
+
+class GainError(ValueError):
+    """A problem with the command's input, reported in one line (exit status 2)."""
+
+
+def log(msg):
+    print("[gain] " + msg, file=sys.stderr, flush=True)
+
+
+def add_parser(sub):
+    """The ``gain`` subcommand's options."""
+    g = sub.add_parser("gain", help="one force gain for a new paw from frames of it standing "
+                                    "(sidecar output.scaling times g; tools/train/gain.py)")
+    g.add_argument("--model", default="models/force.tflite",
+                   help="the force model the paw runs (its sidecar next to it)")
+    g.add_argument("--out", required=True, help="folder for force.tflite + force.json")
+    src = g.add_mutually_exclusive_group(required=True)
+    src.add_argument("--unit", type=int, help="virtual paw: render unit U standing")
+    src.add_argument("--csv", help="real paw: a pawlink CSV recording of it standing")
+    g.add_argument("--loads", default=",".join("%g" % v for v in LOADS),
+                   help="--unit: known vertical loads, N (comma separated)")
+    g.add_argument("--frames", type=int, default=FRAMES, help="--unit: standing frames per load")
+    g.add_argument("--load-error", type=float, default=0.0,
+                   help="--unit: the fit is told (1 + E) x the rendered load (a statics "
+                        "estimate off by E; for sensitivity checks)")
+    from tools.virtual_paw.camera import PRESETS
+    g.add_argument("--camera", default="default", choices=tuple(PRESETS),
+                   help="--unit: camera preset (the walk's default; camera.PRESETS)")
+    g.add_argument("--seed", type=int, default=0, help="--unit: the standing frames' seed")
+    g.add_argument("--firmware", default="4.4", help="--unit: the emulated firmware profile")
+    known = g.add_mutually_exclusive_group()
+    known.add_argument("--fz", type=float, help="--csv: the known vertical load of every row, N")
+    known.add_argument("--fz-column", help="--csv: the column with each row's known load, N")
+
+
+def fit(known, est, where):
+    """g through the origin: sum(known * est) / sum(est^2) over all frames (fz, N)."""
+    known = np.asarray(known, np.float64)
+    est = np.asarray(est, np.float64)
+    if len(est) == 0:
+        raise GainError("%s: no standing frames to fit a gain on" % where)
+    if not (np.all(np.isfinite(est)) and np.all(np.isfinite(known))):
+        raise GainError("%s: a force estimate or known load is not finite" % where)
+    d = float(est @ est)
+    if d == 0.0:
+        raise GainError("%s: the fz estimates are all zero (%d frames): no gain to fit (is the "
+                        "paw loaded, its reference taken?)" % (where, len(est)))
+    return float(known @ est) / d
+
+
+def check(g, where):
+    """``g`` if it lies in ``G_RANGE``, else GainError naming it and ``where``."""
+    if not G_RANGE[0] <= g <= G_RANGE[1]:
+        raise GainError("%s: gain %.3f outside %g..%g (wrong known load, a reference taken "
+                        "under load, or not this model's estimates)" % (where, g, *G_RANGE))
+    return g
+
+
+def scaled(side, g, entry):
+    """A copy of the sidecar ``side`` with ``output.scaling`` min and max times ``g`` and
+    ``provenance.gain`` = ``entry`` (an earlier gain kept under ``entry["previous"]``);
+    everything else identical."""
+    out = json.loads(json.dumps(side))
+    s = out["output"]["scaling"]
+    s["min"] = [float(v) * g for v in s["min"]]
+    s["max"] = [float(v) * g for v in s["max"]]
+    prov = out.setdefault("provenance", {})
+    if "gain" in prov:
+        entry = dict(entry, previous=prov["gain"])
+    prov["gain"] = entry
+    return out
+
+
+def parse_loads(text):
+    """'60,90,120' -> [60.0, 90.0, 120.0]; GainError naming --loads on anything else."""
+    try:
+        loads = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        loads = []
+    if not loads or not all(0 < v < 1e4 for v in loads):
+        raise GainError("--loads %s: give known loads in N (> 0), comma separated" % text)
+    return loads
+
+
+def standing(loads, frames, seed=0):
+    """(poses (n, 6) fx, fy, fz, roll, pitch, yaw; the load of each frame (n,)): ``frames``
+    frames at 43 FPS standing at each load in turn, foot flat with a slow sway, each block of
+    its own stream (seed, STANDING_TAG, block)."""
+    poses, load = [], []
+    t = np.arange(frames) / FPS
+    for j, L in enumerate(loads):
+        rng = np.random.default_rng([int(seed), STANDING_TAG, j])
+        f = rng.uniform(0.2, 0.6, 5)        # Hz: body sway, shear and load fluctuation
+        ph = rng.uniform(0.0, 2 * np.pi, 5)
+        wave = np.sin(2 * np.pi * f[:, None] * t[None] + ph[:, None])
+        block = np.zeros((frames, 6))
+        block[:, 0] = SHEAR * L * wave[0]
+        block[:, 1] = SHEAR * L * wave[1]
+        block[:, 2] = L * (1.0 + FLUCT * wave[2] + NOISE * rng.standard_normal(frames))
+        block[:, 3] = SWAY_DEG * wave[3]
+        block[:, 4] = SWAY_DEG * wave[4]
+        poses.append(block)
+        load.append(np.full(frames, float(L)))
+    return np.concatenate(poses), np.concatenate(load)
+
+
+def render(unit, poses, k, camera="default", seed=0):
+    """(frames (n, 160, 240), unloaded (k, 160, 240)) uint8 of virtual unit ``unit`` (seed or
+    ``Unit``): ``k`` unloaded frames for the tare, then ``poses``, each its own stream."""
+    from tools.virtual_paw.camera import Camera
+    cam = Camera(unit, preset=camera)
+    refs = np.stack([cam.render(rng=np.random.default_rng([int(seed), 3, i]))
+                     for i in range(k)]) if k else np.zeros((0, 160, 240), np.uint8)
+    imgs = np.stack([cam.render(*p, rng=np.random.default_rng([int(seed), 5, i]))
+                     for i, p in enumerate(poses)])
+    return imgs, refs
+
+
+def estimates(tfl, side, imgs, refs, firmware="4.4"):
+    """(n, 3) forces (N) of the firmware's estimator on ``imgs`` after the tare ``refs``."""
+    from tools import features
+    return features.firmware_estimates(tfl, side, imgs, refs, (firmware,))[0][1]
+
+
+def reference_frames(side):
+    """K of the sidecar's ``input.reference`` (0 without one)."""
+    return int(((side.get("input") or {}).get("reference") or {}).get("frames", 0))
+
+
+def _number(cell, what, where):
+    try:
+        return float(cell)
+    except ValueError:
+        raise GainError("%s: %s %r is not a number" % (where, what, cell)) from None
+
+
+def read_recording(path, fz=None, column=None):
+    """(known (n,), est (n,)): fz of a pawlink CSV's force rows (after the first status whose
+    reference is ready, when it has status rows) and their known load (``fz`` or ``column``)."""
+    if not os.path.isfile(path):
+        raise GainError("--csv %s: no such file" % path)
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        names = reader.fieldnames or []
+        for need in ("type", "fz") + ((column,) if column else ()):
+            if need not in names:
+                raise GainError("%s: no column %r (a pawlink CSV: pawlink record --csv)"
+                                % (path, need))
+        rows = list(reader)
+    status = [i for i, r in enumerate(rows) if r["type"] == "status" and r.get("reference")]
+    start = 0
+    if status:
+        ready = [i for i in status if rows[i]["reference"] == "ready"]
+        if not ready:
+            raise GainError("%s: no status row says the reference is ready (tare the paw with "
+                            "the foot in the air before it stands)" % path)
+        start = ready[0] + 1
+    known, est = [], []
+    for i in range(start, len(rows)):
+        r = rows[i]
+        if r["type"] != "force":
+            continue
+        where = "%s line %d" % (path, i + 2)
+        if column is not None:
+            if not (r[column] or "").strip():
+                continue
+            k = _number(r[column], column, where)
+        else:
+            k = fz
+        if not k > 0:
+            raise GainError("%s: known load %g N, must be > 0" % (where, k))
+        known.append(k)
+        est.append(_number(r["fz"], "fz", where))
+    if not est:
+        raise GainError("%s: no force rows with a known load%s" % (
+            path, " after the reference was ready" if status else ""))
+    return np.asarray(known), np.asarray(est)
+
+
+def _model(path):
+    if not os.path.isfile(path):
+        raise GainError("--model %s: no such model file" % path)
+    side_path = os.path.splitext(path)[0] + ".json"
+    if not os.path.isfile(side_path):
+        raise GainError("--model %s: its sidecar %s is missing" % (path, side_path))
+    with open(path, "rb") as f:
+        tfl = f.read()
+    with open(side_path) as f:
+        try:
+            side = json.load(f)
+        except ValueError as e:
+            raise GainError("%s: not valid JSON (%s)" % (side_path, e)) from None
+    if not isinstance((side.get("output") or {}).get("scaling"), dict):
+        raise GainError("%s: no output.scaling to scale" % side_path)
+    return tfl, side
+
+
+def _per_load(known, before, after):
+    lines = []
+    for L in sorted(set(known.tolist())):
+        m = known == L
+        lines.append("known fz %6.1f N: estimated %6.1f N before, %6.1f N after (%d frames)"
+                     % (L, before[m].mean(), after[m].mean(), int(m.sum())))
+    return lines
+
+
+def run(a):
+    """The command (exit status 0): :func:`gain_paw`."""
+    gain_paw(a)
+
+
+def gain_paw(a):
+    """The command's work; returns {gain, known, before, after (fz, N), paths}."""
+    t0 = time.time()
+    if a.csv is None and (a.fz is not None or a.fz_column is not None):
+        raise GainError("--fz / --fz-column: the known load of a recording (--csv), not of a "
+                        "virtual unit (--loads)")
+    if a.csv is not None and a.fz is None and a.fz_column is None:
+        raise GainError("--csv %s: give the known load, --fz N or --fz-column NAME" % a.csv)
+    if a.fz is not None and not a.fz > 0:
+        raise GainError("--fz %g: the known load must be > 0 N" % a.fz)
+    if os.path.abspath(a.out) == os.path.abspath(os.path.dirname(a.model) or "."):
+        raise GainError("--out %s: the model's own folder; write the gained model elsewhere"
+                        % a.out)
+    tfl, side = _model(a.model)
+    entry = {"gain": None, "fit": "one gain through the origin on fz, least squares",
+             "from_model": os.path.abspath(a.model), "from_sha256": side.get("sha256")}
+    if a.csv is None:
+        if a.unit < 0:
+            raise GainError("--unit %d: unit seeds are non-negative integers" % a.unit)
+        if a.frames < 1:
+            raise GainError("--frames %d: give at least 1 standing frame per load" % a.frames)
+        if not -0.5 < a.load_error < 1.0:
+            raise GainError("--load-error %g: must be in -0.5..1" % a.load_error)
+        loads = parse_loads(a.loads)
+        where = "unit %d" % a.unit
+        poses, load = standing(loads, a.frames, a.seed)
+        known = load * (1.0 + a.load_error)
+        imgs, refs = render(a.unit, poses, reference_frames(side), a.camera, a.seed)
+        log("%s: %d standing frames at %s N rendered; through the firmware (profile %s)"
+            % (where, len(imgs), "/".join("%g" % v for v in loads), a.firmware))
+        est = estimates(tfl, side, imgs, refs, a.firmware)[:, 2]
+        from tools.virtual_paw.unit import Unit
+        entry.update(unit=a.unit, stiffness=round(Unit(a.unit).stiffness, 4), loads=loads,
+                     load_error=a.load_error, camera=a.camera, seed=a.seed, firmware=a.firmware)
+    else:
+        where = a.csv
+        known, est = read_recording(a.csv, a.fz, a.fz_column)
+        entry.update(recording=os.path.abspath(a.csv),
+                     known=a.fz if a.fz is not None else "column %s" % a.fz_column)
+    g = check(fit(known, est, where), where)
+    entry.update(gain=round(g, 6), frames=int(len(est)),
+                 fz_mae_before=round(float(np.abs(est - known).mean()), 3))
+    new = scaled(side, g, entry)
+    if a.csv is None:       # the firmware again, on the new sidecar (its parser, its scaling)
+        after = estimates(tfl, new, imgs, refs, a.firmware)[:, 2]
+    else:
+        after = g * est
+    entry["fz_mae_after"] = round(float(np.abs(after - known).mean()), 3)
+    new["provenance"]["gain"]["fz_mae_after"] = entry["fz_mae_after"]
+    from tools.train import export
+    os.makedirs(a.out, exist_ok=True)
+    paths = export.write_model(a.out, "force", tfl, new)
+    for line in _per_load(known, est, after):
+        print(line)
+    print("%s: gain g = %.4f from %d standing frames; fz MAE against the known load %.2f N "
+          "before, %.2f N after" % (where, g, len(est), entry["fz_mae_before"],
+                                    entry["fz_mae_after"]))
+    log("wrote %s (%.1f s)" % (", ".join(paths), time.time() - t0))
+    return {"gain": g, "known": known, "before": est, "after": after, "paths": paths}
+
