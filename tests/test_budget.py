@@ -387,3 +387,20 @@ def test_split_heap_window_fails_a_block_that_fits_the_area_only_at_the_boards_s
                            "276K area"]
     assert less[4] == "OVER" and "KiB less: MemoryError: memory allocation failed, " \
         "allocating 266000 bytes at main.py:2" in less[5]
+
+
+def test_mpy_heap_runs_import_the_compiled_lib_and_not_the_source(tmp_path, stubs):
+    # budget --mpy: the staged lib/*.py become .mpy, which the unix port imports as the board
+    # does (bytecode only); a module that would fail as source runs from its .mpy
+    _, flash = fixture_flash(tmp_path)
+    main = flash / "main.py"
+    main.write_text("import held_lib\n" + main.read_text())
+    (flash / "lib" / "held_lib.py").write_text("X = bytearray(3000)\n")
+    budget.compile_lib(flash)
+    assert sorted(p.name for p in (flash / "lib").iterdir()) == ["held_lib.mpy"]
+    assert (flash / "lib" / "held_lib.mpy").read_bytes()[:4] == b"M\x06\x00\x1f"
+    run = budget.check_heap(budget.Budget(), flash, tmp_path, "4.4", 30, {}, stubs, **SCAN)
+    assert run.clean and run.report["frames"] == 30
+    (flash / "lib" / "held_lib.mpy").unlink()           # the import is what the run needs
+    run = budget.check_heap(budget.Budget(), flash, tmp_path / "b", "4.4", 30, {}, stubs, **SCAN)
+    assert not run.clean

@@ -114,10 +114,20 @@ def acceptable_terrain(flash):
 
 
 
+def compile_lib(flash):
+    """The heap runs of a ``make deploy MPY=1`` board: every staged ``lib/*.py`` (in-place
+    operators already staged) replaced by its ``.mpy``, so the board imports without compiling
+    (the unix port loads the bytecode-only files as the board does)."""
+    for src in sorted((Path(flash) / "lib").glob("*.py")):
+        deploy.compile_mpy(src, src.with_suffix(".mpy"))
+        src.unlink()
+
+
 def measure(board=None, models=None, frames=430, leak_frames=0, profiles=PROFILES, out=print,
-            margin=MARGIN, step=1, workers=1):
+            margin=MARGIN, step=1, workers=1, mpy=False):
     """Build the whole budget; return the :class:`Budget`. ``margin``, ``step`` and
-    ``workers`` are the heap scan's (``tools.budget_heap.clean_from``)."""
+    ``workers`` are the heap scan's (``tools.budget_heap.clean_from``); ``mpy``: the heap runs
+    of the board deployed with lib/ as .mpy (``make deploy MPY=1``), not the gate's .py."""
     board = Path(board or REPO / "board")
     budget = Budget()
     with tempfile.TemporaryDirectory() as tmp:
@@ -131,6 +141,9 @@ def measure(board=None, models=None, frames=430, leak_frames=0, profiles=PROFILE
         if staged:
             budget.notes.append("heap runs: `*=` and `/=` of %d board file(s) staged as the "
                                 "stand-in ulab's in-place calls (docs/budget.md)" % staged)
+        if mpy:
+            compile_lib(flash)
+            budget.notes.append("heap runs: lib/ deployed as .mpy (make deploy MPY=1), not as .py")
         facts = model_facts(flash)
         for name, f in sorted(facts.items()):
             budget.add("model", name, "%d B file" % f["len"], "",
@@ -175,13 +188,16 @@ def main(argv=None):
     ap.add_argument("--scan-step", type=int, default=1,
                     help="KiB between the heap scan's runs under the margin (1: every KiB)")
     ap.add_argument("--workers", type=int, default=2, help="heap runs at a time (CI: 2 cores)")
+    ap.add_argument("--mpy", action="store_true",
+                    help="heap runs with lib/ as .mpy (make deploy MPY=1); the gate is .py")
     args = ap.parse_args(argv)
     chosen = tuple(args.profile or PROFILES)
     if args.margin < 0 or args.scan_step < 1 or args.workers < 1:
         ap.error("--margin must be >= 0, --scan-step and --workers >= 1")
     try:
         budget = measure(args.board, args.models, args.frames, args.leak_frames, chosen,
-                         margin=args.margin * KIB, step=args.scan_step, workers=args.workers)
+                         margin=args.margin * KIB, step=args.scan_step, workers=args.workers,
+                         mpy=args.mpy)
     except deploy.DeployError as e:
         print("budget: error: %s" % e, file=sys.stderr)
         return 2
