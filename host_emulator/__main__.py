@@ -24,7 +24,7 @@ def main(argv=None):
                           "when pyproject.toml [tool.host_emulator.flash] declares a stager for "
                           "it, as for board/main.py; else the script's folder)")
     run.add_argument("--stimulus", default="constant",
-                     help="constant[:LEVEL] | png:DIR | wav:FILE | virtual:walk[,...] | A+B")
+                     help="constant[:LEVEL] | png:DIR | wav:FILE | virtual:walk|stand[,...] | A+B")
     run.add_argument("--truth", default=None, help="write ground truth CSV per camera frame")
     run.add_argument("--serial-log", default=None, help="save every byte sent over USB/UART")
     run.add_argument("--pty", action="store_true", help="expose USB_VCP as a pseudo-terminal")

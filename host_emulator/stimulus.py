@@ -15,7 +15,8 @@ roll pitch yaw impact terrain`` and ``impacts() -> [(t_us, terrain), ...]``.
   repository's ``pyproject.toml`` (``[tool.host_emulator.stimulus]``, ``KIND =
   "module:function"``), which ``parse`` imports the first time a spec names KIND. The
   repository declares ``virtual`` (``virtual:walk[,unit=U,seed=S,terrain=NAME|mixed,camera=P,
-  acoustics=P]``, the virtual paw and its presets: ``tools/virtual_paw/plugin.py``).
+  acoustics=P]``, the virtual paw and its presets, and ``virtual:stand[,...]``, the paw under a
+  standing robot: ``tools/virtual_paw/plugin.py``).
 """
 
 import os

@@ -6,6 +6,7 @@
 - :mod:`.microphone` footstep impacts on six terrains, noise, gain, clipping; ``Stream``
 - :mod:`.gait` walking scenarios with ground truth; dataset poses
 - :mod:`.stimulus` the emulator's ``virtual:walk`` stimulus (``make``)
+- :mod:`.stand` the emulator's ``virtual:stand`` stimulus (``make``): the robot standing
 - :mod:`.seeding` each frame's ``default_rng([seed, 1, index])`` without building one
 - :mod:`.generate` dataset writer; :mod:`.preview` the contact sheet
 """
