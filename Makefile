@@ -81,9 +81,10 @@ train: $(TVENV)/.installed
 	cp build/train/models/force.json build/train/models/force.tflite models/pixels/
 
 # the tile-flow force model alone (6-10 min): models/force.* + force_replay.npz,
-# reports/tile_flow.md
+# reports/tile_flow.md, then the model's standing bias for the gain command (models/force_gain.json)
 train-tile-flow: $(TVENV)/.installed
 	$(TPY) -m tools.train tile-flow --models models --reports reports --pitch-units 32:10.3-11.2
+	$(TPY) -m tools.train gain --bias 0-19,28-31 --model models/force.tflite
 
 grid: $(TVENV)/.installed
 	$(TPY) -m tools.train grid --data $(DATA) --generate --reports reports

@@ -4,6 +4,7 @@ The fit through the origin, the sidecar it writes (output.scaling times g, the r
 read by the firmware's own parser), the recording path on a pawlink CSV, the one-line errors,
 and the virtual paw end to end through the firmware's estimator (no TensorFlow: core suite)."""
 import csv
+import hashlib
 import json
 import os
 
@@ -12,7 +13,7 @@ import pytest
 
 from host_emulator import boardlib, runtime
 from tools.pawlink.csvout import columns
-from tools.train import gain
+from tools.train import gain, gain_bias
 from tools.train.__main__ import main
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -169,14 +170,19 @@ def test_a_recording_gives_its_gain(tmp_path, capsys, shipped):
     out = tmp_path / "paw"
     assert main(["gain", "--model", MODEL, "--csv", path, "--fz", "78", "--out", str(out)]) == 0
     new = json.loads((out / "force.json").read_text())
-    assert new["provenance"]["gain"]["gain"] == 1.2     # the row of 999 N before ready left out
-    assert new["provenance"]["gain"]["frames"] == 4
-    assert "gain g = 1.2000 from 4 standing frames" in capsys.readouterr().out
+    prov = new["provenance"]["gain"]
+    assert prov["standing_gain"] == 1.2     # the row of 999 N before ready left out
+    b = gain.read_bias(MODEL, shipped[0])[0]
+    assert prov["standing_bias"] == b and prov["gain"] == round(1.2 / b, 6)
+    assert prov["frames"] == 4
+    assert ("gain g = %.4f from 4 standing frames (standing fit 1.2000 / standing bias %.4f"
+            % (1.2 / b, b)) in capsys.readouterr().out
     # a column of known loads: rows with an empty cell are not standing ones
     path = _recording(tmp_path / "col.csv", [10.0, 100.0, 100.0], extra="known_fz")
     assert main(["gain", "--model", MODEL, "--csv", path, "--fz-column", "known_fz",
-                 "--out", str(out)]) == 0
-    assert json.loads((out / "force.json").read_text())["provenance"]["gain"]["gain"] == 0.8
+                 "--out", str(out), "--no-bias"]) == 0
+    prov = json.loads((out / "force.json").read_text())["provenance"]["gain"]
+    assert prov["gain"] == 0.8 and prov["standing_bias"] == 1.0 and prov["bias_file"] is None
 
 
 def test_bad_input_is_one_line_naming_the_problem_and_the_place(tmp_path, capsys):
@@ -220,3 +226,119 @@ def test_bad_input_is_one_line_naming_the_problem_and_the_place(tmp_path, capsys
     assert rc == 2 and err[0].startswith("error: --out %s: the model's own folder"
                                          % os.path.dirname(MODEL))
     assert not os.path.exists(out)
+
+
+# -- the model's standing bias (tools/train/gain_bias.py, models/force_gain.json) ---------------
+
+def _model_copy(tmp_path, shipped, bias=None, sha=None):
+    """models/force.tflite + .json copied into tmp_path/m, with a force_gain.json of ``bias``."""
+    tfl, side = shipped
+    m = tmp_path / "m"
+    m.mkdir(parents=True)
+    (m / "force.tflite").write_bytes(tfl)
+    (m / "force.json").write_text(json.dumps(side))
+    if bias is not None:
+        (m / "force_gain.json").write_text(json.dumps(
+            {"standing_bias": bias, "model_sha256": sha or hashlib.sha256(tfl).hexdigest()}))
+    return str(m / "force.tflite")
+
+
+def test_the_shipped_bias_is_of_the_shipped_model(shipped):
+    """A retrained models/force.tflite without a remade force_gain.json fails here (and the
+    gain command refuses it): the remake is its file's ``command``."""
+    with open(gain_bias.bias_path(MODEL)) as f:
+        spec = json.load(f)
+    assert spec["model_sha256"] == hashlib.sha256(shipped[0]).hexdigest()
+    assert gain.read_bias(MODEL, shipped[0]) == (spec["standing_bias"],
+                                                 gain_bias.bias_path(MODEL))
+    assert 0.95 < spec["standing_bias"] < 1.08 and len(spec["units"]) >= 8
+    trained = gain_bias.training_units(shipped[1])
+    assert set(spec["units"]) <= trained and not trained & set(range(20, 28))
+    ratios = [r["ratio"] for r in spec["per_unit"].values()]
+    assert spec["standing_bias"] == pytest.approx(np.exp(np.mean(np.log(ratios))), abs=1e-4)
+    assert spec["command"].startswith("python -m tools.train gain --bias ")
+
+
+def test_the_gain_is_the_standing_fit_over_the_bias(tmp_path, capsys, shipped):
+    model = _model_copy(tmp_path, shipped, bias=1.2)
+    runs = {}
+    for extra in ([], ["--no-bias"]):
+        out = tmp_path / ("o%d" % len(extra))
+        assert main(["gain", "--model", model, "--unit", "25", "--frames", "3",
+                     "--out", str(out)] + extra) == 0
+        runs[len(extra)] = (json.loads((out / "force.json").read_text())["provenance"]["gain"],
+                            capsys.readouterr().out)
+    (cor, text), (raw, raw_text) = runs[0], runs[1]
+    assert cor["standing_gain"] == raw["standing_gain"] == raw["gain"]
+    assert cor["gain"] == pytest.approx(raw["gain"] / 1.2, abs=2e-6)
+    assert cor["standing_bias"] == 1.2 and raw["standing_bias"] == 1.0
+    assert cor["bias_file"] == os.path.join(os.path.dirname(model), "force_gain.json")
+    assert ("gain g = %.4f from 9 standing frames (standing fit %.4f / standing bias 1.2000, %s)"
+            % (cor["gain"], raw["gain"], cor["bias_file"])) in text
+    assert "/ standing bias 1.0000, none)" in raw_text
+
+
+def test_a_bias_file_of_another_model_is_refused(tmp_path, capsys, shipped):
+    for sub, spec, words in [
+            ("sha", dict(bias=1.02, sha="0" * 64), "measured on another model (sha256 "
+                                                   "000000000000..."),
+            ("big", dict(bias=1.6), "standing_bias 1.6 outside 0.8..1.25")]:
+        model = _model_copy(tmp_path / sub, shipped, **spec)
+        rc, err = _error(capsys, ["gain", "--model", model, "--unit", "3", "--out",
+                                  str(tmp_path / "o")])
+        assert rc == 2 and err[0].startswith("error: %s: %s" % (gain_bias.bias_path(model),
+                                                                words)), err
+        assert len(err) == 1 and not os.path.exists(tmp_path / "o")
+    bad = tmp_path / "big" / "m" / "force_gain.json"
+    bad.write_text('{"standing_bias": 1.0}')
+    rc, err = _error(capsys, ["gain", "--model", str(bad.parent / "force.tflite"),
+                              "--unit", "3", "--out", str(tmp_path / "o")])
+    assert rc == 2 and err == ["error: %s: no standing_bias and model_sha256 ('model_sha256')"
+                               % bad]
+    rc, err = _error(capsys, ["gain", "--model", str(bad.parent / "force.tflite"),
+                              "--unit", "3", "--out", str(tmp_path / "o"), "--no-bias",
+                              "--frames", "0"])     # --no-bias: the file is not read at all
+    assert rc == 2 and err == ["error: --frames 0: give at least 1 standing frame per load"]
+
+
+def test_the_walks_best_gain_is_a_fit_on_its_stance_messages():
+    t_truth = np.arange(0, 1000000, 1000)
+    truth = np.zeros((len(t_truth), 3))
+    truth[:, 2] = np.where(np.arange(len(t_truth)) % 400 < 250, 80.0, 0.0)
+    truth[:, 0] = 0.1 * truth[:, 2]
+    t_est = t_truth[::23] + 300                 # the nearest truth row, as tools.emulate.score
+    est = truth[::23] / 1.25
+    est[truth[::23, 2] == 0, 2] = 3.0          # swing: read as 3 N, left out of the fit
+    g, mae_g, mae0 = gain_bias.walk_gain((t_est, est, t_truth, truth))
+    assert g == pytest.approx(1.25, rel=1e-9)
+    stance = truth[::23, 2] > 0
+    assert mae0 == pytest.approx(np.mean(np.where(stance, 0.2 * np.hypot(80, 8), 3.0)))
+    assert mae_g == pytest.approx(np.mean(np.where(stance, 0.0, 3.75)))
+
+
+def test_the_bias_command_measures_and_writes_beside_the_model(tmp_path, capsys, shipped):
+    model = _model_copy(tmp_path, shipped)
+    rc, err = _error(capsys, ["gain", "--model", model, "--bias", "3,22"])
+    assert rc == 2 and err == ["error: --bias 3,22: unit 22 is not one of the model's training "
+                               "units (0-19,28-99,116-119): b is measured on training paws "
+                               "only, the unseen ones check it"]
+    assert main(["gain", "--model", model, "--bias", "3", "--frames", "3",
+                 "--walk-seconds", "4"]) == 0
+    assert "standing bias b = " in capsys.readouterr().out
+    spec = json.loads((tmp_path / "m" / "force_gain.json").read_text())
+    row = spec["per_unit"]["3"]
+    assert spec["units"] == [3] and spec["model_sha256"] == hashlib.sha256(shipped[0]).hexdigest()
+    assert spec["standing_bias"] == row["ratio"] == pytest.approx(
+        row["standing_gain"] / row["walk_gain"], abs=1e-4)
+    assert 0.8 < row["walk_gain"] < 1.3 and row["walk_mae_with_walk_gain_n"] <= row["walk_mae_n"]
+    assert gain.read_bias(model, shipped[0])[0] == spec["standing_bias"]
+
+
+def test_no_stage_of_the_board_carries_the_bias_file(tmp_path):
+    """Host only: the firmware never sees force_gain.json (not a task sidecar), so the staged
+    flash (deploy, the emulator) is the same with and without it."""
+    from tools import flash
+    assert os.path.isfile(os.path.join(REPO, "models", "force_gain.json"))
+    staged = [p for p, _ in flash.stage(tmp_path / "a")]
+    assert "models/force.json" in staged and not any("gain" in p for p in staged)
+    assert not any("gain" in p for p in flash.tree(tmp_path / "a"))

@@ -2,6 +2,7 @@
 
     python -m tools.train gain --model models/force.tflite --unit 25 --out build/gain/u25
     python -m tools.train gain --model models/force.tflite --csv standing.csv --fz 93.5 --out DIR
+    python -m tools.train gain --model models/force.tflite --bias 0-19,28-31   (remake b)
 
 A sole's silicone stiffness k is a gain no frame shows (the image depends on F / k only:
 ``tools/virtual_paw/elastic.py``; reports/transfer.md, "Per-paw transfer"), so a new paw is
@@ -13,6 +14,12 @@ firmware's ``force = min + (max - min) * output`` (``board/lib/force.py``, ``til
 is g times the whole force, with no firmware change and no retraining. Writes
 ``OUT/force.tflite`` (a copy of ``--model``) and ``OUT/force.json`` (the sidecar, scaled, with
 ``provenance.gain``).
+
+The model reads standing frames lower than the walk's mix, so the standing fit is divided by
+the model's standing bias b, measured once on its training units (``--bias UNITS``,
+``tools/train/gain_bias.py``) and kept beside it in the host-only ``M_gain.json``
+(``models/force_gain.json``; never staged to the board): g = standing fit / b. A file of
+another model (its ``model_sha256``) is refused; without a file, or with ``--no-bias``, b = 1.
 
 - ``--unit U``: the virtual paw U (``tools.virtual_paw.camera.Camera``) rendered unloaded for
   the tare (the sidecar's K reference frames), then standing (:func:`standing`: foot flat with
@@ -31,7 +38,9 @@ Every problem (no frames, all-zero estimates, g outside 0.5..2, a missing column
 :class:`GainError` whose text is the one line the command prints, naming the place.
 """
 import csv
+import hashlib
 import json
+import math
 import os
 import sys
 import time
@@ -65,10 +74,18 @@ def add_parser(sub):
                                     "(sidecar output.scaling times g; tools/train/gain.py)")
     g.add_argument("--model", default="models/force.tflite",
                    help="the force model the paw runs (its sidecar next to it)")
-    g.add_argument("--out", required=True, help="folder for force.tflite + force.json")
+    g.add_argument("--out", help="folder for force.tflite + force.json (not with --bias)")
     src = g.add_mutually_exclusive_group(required=True)
     src.add_argument("--unit", type=int, help="virtual paw: render unit U standing")
     src.add_argument("--csv", help="real paw: a pawlink CSV recording of it standing")
+    src.add_argument("--bias", metavar="UNITS",
+                     help="measure the model's standing bias b on these training units "
+                          "(e.g. 0,1,3-7) and write it beside the model (M_gain.json; "
+                          "tools/train/gain_bias.py)")
+    g.add_argument("--no-bias", action="store_true",
+                   help="do not divide g by the standing bias of M_gain.json")
+    g.add_argument("--walk-seconds", type=float, default=10.0,
+                   help="--bias: device-seconds of each unit's zero-shot walk")
     g.add_argument("--loads", default=",".join("%g" % v for v in LOADS),
                    help="--unit: known vertical loads, N (comma separated)")
     g.add_argument("--frames", type=int, default=FRAMES, help="--unit: standing frames per load")
@@ -229,6 +246,29 @@ def read_recording(path, fz=None, column=None):
     return np.asarray(known), np.asarray(est)
 
 
+def read_bias(model, tfl):
+    """(b, path) of the standing bias file beside ``model`` (:func:`gain_bias.bias_path`),
+    (1.0, None) without one; GainError if it names another model's sha256 or no valid b."""
+    from tools.train.gain_bias import bias_path
+    path = bias_path(model)
+    if not os.path.isfile(path):
+        return 1.0, None
+    try:
+        with open(path) as f:
+            spec = json.load(f)
+        b, sha = float(spec["standing_bias"]), spec["model_sha256"]
+    except (ValueError, KeyError, TypeError) as e:
+        raise GainError("%s: no standing_bias and model_sha256 (%s)" % (path, e)) from None
+    if sha != hashlib.sha256(tfl).hexdigest():
+        raise GainError("%s: measured on another model (sha256 %s..., %s is %s...): remake it "
+                        "(python -m tools.train gain --bias UNITS --model %s) or pass --no-bias"
+                        % (path, str(sha)[:12], model, hashlib.sha256(tfl).hexdigest()[:12],
+                           model))
+    if not (math.isfinite(b) and 0.8 <= b <= 1.25):
+        raise GainError("%s: standing_bias %g outside 0.8..1.25" % (path, b))
+    return b, path
+
+
 def _model(path):
     if not os.path.isfile(path):
         raise GainError("--model %s: no such model file" % path)
@@ -257,13 +297,66 @@ def _per_load(known, before, after):
 
 
 def run(a):
-    """The command (exit status 0): :func:`gain_paw`."""
-    gain_paw(a)
+    """The command (exit status 0): :func:`gain_paw`, or the bias of ``--bias``."""
+    if a.bias is not None:
+        bias(a)
+    else:
+        gain_paw(a)
+
+
+def _check_unit_args(a, unit):
+    if unit < 0:
+        raise GainError("--unit %d: unit seeds are non-negative integers" % unit)
+    if a.frames < 1:
+        raise GainError("--frames %d: give at least 1 standing frame per load" % a.frames)
+    if not -0.5 < a.load_error < 1.0:
+        raise GainError("--load-error %g: must be in -0.5..1" % a.load_error)
+    return parse_loads(a.loads)
+
+
+def _standing_unit(a, tfl, side, unit):
+    """(known (n,), est fz (n,), imgs, refs) of virtual unit ``unit`` standing."""
+    loads = _check_unit_args(a, unit)
+    poses, load = standing(loads, a.frames, a.seed)
+    imgs, refs = render(unit, poses, reference_frames(side), a.camera, a.seed)
+    log("unit %d: %d standing frames at %s N rendered; through the firmware (profile %s)"
+        % (unit, len(imgs), "/".join("%g" % v for v in loads), a.firmware))
+    est = estimates(tfl, side, imgs, refs, a.firmware)[:, 2]
+    return load * (1.0 + a.load_error), est, imgs, refs
+
+
+def bias(a):
+    """``--bias UNITS``: the model's standing bias, :func:`gain_bias.measure`."""
+    from tools.train import gain_bias
+    if a.out is not None:
+        raise GainError("--out %s: --bias writes beside the model (%s)"
+                        % (a.out, gain_bias.bias_path(a.model)))
+    if a.load_error != 0.0 or a.no_bias:
+        raise GainError("--bias: measured with the known load exact and no earlier bias "
+                        "(drop --load-error / --no-bias)")
+    if not a.walk_seconds > 2.0:
+        raise GainError("--walk-seconds %g: give more than 2 device-s" % a.walk_seconds)
+    tfl, side = _model(a.model)
+
+    def standing_gain(unit):
+        known, est, _, _ = _standing_unit(a, tfl, side, unit)
+        return check(fit(known, est, "unit %d" % unit), "unit %d" % unit)
+    try:
+        gain_bias.parse_units(a.bias)
+        return gain_bias.measure(a, tfl, side, hashlib.sha256(tfl).hexdigest(), standing_gain,
+                                 log)
+    except ValueError as e:
+        if isinstance(e, GainError):
+            raise
+        raise GainError(str(e)) from None
 
 
 def gain_paw(a):
-    """The command's work; returns {gain, known, before, after (fz, N), paths}."""
+    """The command's work; returns {gain, standing_gain, bias, known, before, after (fz, N),
+    paths}: g = the standing fit / the model's standing bias b (:func:`read_bias`)."""
     t0 = time.time()
+    if a.out is None:
+        raise GainError("--out: give the folder for the gained force.tflite + force.json")
     if a.csv is None and (a.fz is not None or a.fz_column is not None):
         raise GainError("--fz / --fz-column: the known load of a recording (--csv), not of a "
                         "virtual unit (--loads)")
@@ -275,34 +368,27 @@ def gain_paw(a):
         raise GainError("--out %s: the model's own folder; write the gained model elsewhere"
                         % a.out)
     tfl, side = _model(a.model)
-    entry = {"gain": None, "fit": "one gain through the origin on fz, least squares",
+    b, bias_file = (1.0, None) if a.no_bias else read_bias(a.model, tfl)
+    entry = {"gain": None, "fit": "one gain through the origin on fz, least squares, over the "
+                                  "model's standing bias",
              "from_model": os.path.abspath(a.model), "from_sha256": side.get("sha256")}
     if a.csv is None:
-        if a.unit < 0:
-            raise GainError("--unit %d: unit seeds are non-negative integers" % a.unit)
-        if a.frames < 1:
-            raise GainError("--frames %d: give at least 1 standing frame per load" % a.frames)
-        if not -0.5 < a.load_error < 1.0:
-            raise GainError("--load-error %g: must be in -0.5..1" % a.load_error)
-        loads = parse_loads(a.loads)
         where = "unit %d" % a.unit
-        poses, load = standing(loads, a.frames, a.seed)
-        known = load * (1.0 + a.load_error)
-        imgs, refs = render(a.unit, poses, reference_frames(side), a.camera, a.seed)
-        log("%s: %d standing frames at %s N rendered; through the firmware (profile %s)"
-            % (where, len(imgs), "/".join("%g" % v for v in loads), a.firmware))
-        est = estimates(tfl, side, imgs, refs, a.firmware)[:, 2]
+        known, est, imgs, refs = _standing_unit(a, tfl, side, a.unit)
         from tools.virtual_paw.unit import Unit
-        entry.update(unit=a.unit, stiffness=round(Unit(a.unit).stiffness, 4), loads=loads,
-                     load_error=a.load_error, camera=a.camera, seed=a.seed, firmware=a.firmware)
+        entry.update(unit=a.unit, stiffness=round(Unit(a.unit).stiffness, 4),
+                     loads=parse_loads(a.loads), load_error=a.load_error, camera=a.camera,
+                     seed=a.seed, firmware=a.firmware)
     else:
         where = a.csv
         known, est = read_recording(a.csv, a.fz, a.fz_column)
         entry.update(recording=os.path.abspath(a.csv),
                      known=a.fz if a.fz is not None else "column %s" % a.fz_column)
-    g = check(fit(known, est, where), where)
-    entry.update(gain=round(g, 6), frames=int(len(est)),
-                 fz_mae_before=round(float(np.abs(est - known).mean()), 3))
+    g_stand = check(fit(known, est, where), where)
+    g = check(g_stand / b, where)
+    entry.update(gain=round(g, 6), standing_gain=round(g_stand, 6), standing_bias=b,
+                 bias_file=None if bias_file is None else os.path.abspath(bias_file),
+                 frames=int(len(est)), fz_mae_before=round(float(np.abs(est - known).mean()), 3))
     new = scaled(side, g, entry)
     if a.csv is None:       # the firmware again, on the new sidecar (its parser, its scaling)
         after = estimates(tfl, new, imgs, refs, a.firmware)[:, 2]
@@ -315,9 +401,11 @@ def gain_paw(a):
     paths = export.write_model(a.out, "force", tfl, new)
     for line in _per_load(known, est, after):
         print(line)
-    print("%s: gain g = %.4f from %d standing frames; fz MAE against the known load %.2f N "
-          "before, %.2f N after" % (where, g, len(est), entry["fz_mae_before"],
-                                    entry["fz_mae_after"]))
+    print("%s: gain g = %.4f from %d standing frames (standing fit %.4f / standing bias %.4f%s); "
+          "fz MAE against the known load %.2f N before, %.2f N after"
+          % (where, g, len(est), g_stand, b, ", " + bias_file if bias_file else
+             ", none" if a.no_bias else ", no bias file beside the model",
+             entry["fz_mae_before"], entry["fz_mae_after"]))
     log("wrote %s (%.1f s)" % (", ".join(paths), time.time() - t0))
-    return {"gain": g, "known": known, "before": est, "after": after, "paths": paths}
-
+    return {"gain": g, "standing_gain": g_stand, "bias": b, "known": known, "before": est,
+            "after": after, "paths": paths}
