@@ -134,14 +134,20 @@ def test_the_gain_from_the_recording_is_the_unit_paths(recording, tmp_path):
     the camera noise and the reference's 8 frames differ). The bound: g of the --unit path
     itself moves with the noise draw of its 8 reference frames (8 draws on these poses and
     frames: 1.252-1.273, sd 0.57 %), so two independent draws differ by ~0.8 % sd, and the
-    recording keeps the touch-down's two rising frames (+0.3 % here); measured 2.0 % (1.2706
-    from the CSV, 1.2459 from --unit, whose seed-0 reference is below all 8 draws)."""
+    recording keeps the touch-down's rising frames that read over a quarter of the load;
+    measured 1.8 % (1.2683 from the CSV, 1.2459 from --unit, whose seed-0 reference is below
+    all 8 draws)."""
     rows, csv_path, _, model = recording
     src = stimulus.parse(SPEC)
     forces = _forces(rows)
     first_ready = next(i for i, r in enumerate(rows)
                        if r["type"] == "status" and r["reference"] == "ready")
-    kept = [fz for i, _, fz in forces if i > first_ready]
+    after = [(t, fz) for i, t, fz in forces if i > first_ready]
+    kept = [fz for _, fz in after if fz >= gain.STANDING_SHARE * FZ]
+    # the take completes in the air and its first ready status comes up to a second later:
+    # the air rows after it read ~0 N and are left out (under a quarter of the load)
+    light = [t for t, fz in after if fz < gain.STANDING_SHARE * FZ]
+    assert len(light) >= 10 and max(light) <= src.gait.down_us + 2 * FRAME_US
     # before the tare the paw reads its load as nothing (a boot reference under load) and the
     # air as a pull: rows that would pull g down by far more than the bound
     boot = [fz for _, t, fz in forces if t < 1e6]
@@ -153,7 +159,7 @@ def test_the_gain_from_the_recording_is_the_unit_paths(recording, tmp_path):
     side = json.loads((out / "force.json").read_text())
     prov = side["provenance"]["gain"]
     g = prov["gain"]
-    assert prov["frames"] == len(kept) > 100
+    assert prov["frames"] == len(kept) > 80
     assert g == pytest.approx(gain.fit(np.full(len(kept), FZ), kept, "x"), abs=1e-6)
     g_all = gain.fit(np.full(len(forces), FZ), [fz for _, _, fz in forces], "x")
     assert g_all < 0.9 * g                      # what the rows before ready would have done

@@ -195,7 +195,8 @@ def test_bad_input_is_one_line_naming_the_problem_and_the_place(tmp_path, capsys
         (["--csv", good, "--fz", "-3"], "--fz -3: the known load must be > 0 N"),
         (["--csv", good, "--fz-column", "load"], "%s: no column 'load'" % good),
         (["--csv", _recording(tmp_path / "z.csv", [0.0, 0.0]), "--fz", "60"],
-         "%s: the fz estimates are all zero (2 frames)" % (tmp_path / "z.csv")),
+         "%s: no force rows with a known load after the reference was ready (2 read under 25 %% "
+         "of it: is the paw standing on the load?)" % (tmp_path / "z.csv")),
         (["--csv", _recording(tmp_path / "n.csv", []), "--fz", "60"],
          "%s: no force rows with a known load after the reference was ready"
          % (tmp_path / "n.csv")),
@@ -342,3 +343,25 @@ def test_no_stage_of_the_board_carries_the_bias_file(tmp_path):
     staged = [p for p, _ in flash.stage(tmp_path / "a")]
     assert "models/force.json" in staged and not any("gain" in p for p in staged)
     assert not any("gain" in p for p in flash.tree(tmp_path / "a"))
+
+
+def test_a_recording_keeps_only_the_first_ready_reference_and_the_loaded_rows(tmp_path, capsys,
+                                                                             shipped):
+    # after a later status (another tare, taken while standing: a reference under load) the
+    # rows read ~0 N; rows under a quarter of the load are the foot in the air: both left out
+    path = tmp_path / "later.csv"
+    names = columns(["gravel", "sand"])
+    rows = [dict(type="status", reference="ready", tares="1")]
+    rows += [dict(type="force", fz="2.0")] * 3 + [dict(type="force", fz="65.0")] * 4
+    rows += [dict(type="status", reference="ready", tares="2")]
+    rows += [dict(type="force", fz="0.5")] * 6 + [dict(type="force", fz="30.0")] * 6
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, names)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in names})
+    known, est = gain.read_recording(str(path), fz=78.0)
+    assert list(est) == [65.0] * 4 and list(known) == [78.0] * 4
+    err = capsys.readouterr().err
+    assert "rows after line 10 left out (a status there: reference ready, tares 2)" in err
+    assert "3 force row(s) read under 25 % of the known load" in err

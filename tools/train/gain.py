@@ -50,6 +50,7 @@ import numpy as np
 LOADS = (60.0, 90.0, 120.0)     # N: the default known loads (the walk's peaks are 60-130 N)
 FRAMES = 40                     # standing frames per load (about 1 s at 43 FPS)
 G_RANGE = (0.5, 2.0)            # a gain outside this is a wrong load, tare or model
+STANDING_SHARE = 0.5 / G_RANGE[1]  # a standing row reads at least this share of its load
 FPS = 43.0
 # a standing robot: the body sways (roll, pitch within +-SWAY_DEG), the feet carry a little
 # shear (fx, fy within +-SHEAR of the load) and the load fluctuates (+-FLUCT, plus NOISE rms)
@@ -204,8 +205,13 @@ def _number(cell, what, where):
 
 
 def read_recording(path, fz=None, column=None):
-    """(known (n,), est (n,)): fz of a pawlink CSV's force rows (after the first status whose
-    reference is ready, when it has status rows) and their known load (``fz`` or ``column``)."""
+    """(known (n,), est (n,)): fz of a pawlink CSV's force rows and their known load (``fz`` or
+    ``column``). When it has status rows, only the rows of the first reference that is ready
+    count: after the first status saying ``ready``, up to a later status that is not ``ready``
+    or counts another tare (a tare sent while standing would take its reference under load).
+    A row reading under :data:`STANDING_SHARE` of its known load is not the paw standing (the
+    foot in the air, the touch-down, a reference taken under load: any gain in ``G_RANGE``
+    would read at least twice that) and is left out, with a note."""
     if not os.path.isfile(path):
         raise GainError("--csv %s: no such file" % path)
     with open(path, newline="") as f:
@@ -217,15 +223,22 @@ def read_recording(path, fz=None, column=None):
                                 % (path, need))
         rows = list(reader)
     status = [i for i, r in enumerate(rows) if r["type"] == "status" and r.get("reference")]
-    start = 0
+    start, stop = 0, len(rows)
     if status:
         ready = [i for i in status if rows[i]["reference"] == "ready"]
         if not ready:
             raise GainError("%s: no status row says the reference is ready (tare the paw with "
                             "the foot in the air before it stands)" % path)
         start = ready[0] + 1
-    known, est = [], []
-    for i in range(start, len(rows)):
+        tares = rows[ready[0]].get("tares")
+        later = [i for i in status if i > ready[0] and (rows[i]["reference"] != "ready"
+                                                         or rows[i].get("tares") != tares)]
+        if later:
+            stop = later[0]
+            log("%s: rows after line %d left out (a status there: reference %s, tares %s)"
+                % (path, stop + 2, rows[stop]["reference"], rows[stop].get("tares")))
+    known, est, light = [], [], 0
+    for i in range(start, stop):
         r = rows[i]
         if r["type"] != "force":
             continue
@@ -238,11 +251,20 @@ def read_recording(path, fz=None, column=None):
             k = fz
         if not k > 0:
             raise GainError("%s: known load %g N, must be > 0" % (where, k))
+        e = _number(r["fz"], "fz", where)
+        if e < STANDING_SHARE * k:
+            light += 1
+            continue
         known.append(k)
-        est.append(_number(r["fz"], "fz", where))
+        est.append(e)
+    if light:
+        log("%s: %d force row(s) read under %d %% of the known load (not standing on the "
+            "paw) and were left out" % (path, light, round(100 * STANDING_SHARE)))
     if not est:
-        raise GainError("%s: no force rows with a known load%s" % (
-            path, " after the reference was ready" if status else ""))
+        raise GainError("%s: no force rows with a known load%s%s" % (
+            path, " after the reference was ready" if status else "",
+            " (%d read under %d %% of it: is the paw standing on the load?)"
+            % (light, round(100 * STANDING_SHARE)) if light else ""))
     return np.asarray(known), np.asarray(est)
 
 
