@@ -95,6 +95,23 @@ def test_calibrate_command_names_a_missing_sidecar_and_too_many_frames(tmp_path,
     assert "its sidecar" in capsys.readouterr().err
 
 
+def test_the_calibration_gain_is_per_axis_and_guarded():
+    """The per-axis gain of a tile-flow calibration (reports/transfer.md, "The 400-frame
+    recipe, chosen on validation paws"): least squares through the origin per axis; a quiet
+    axis (label RMS under 5 N) or a gain outside 0.5..2 keeps 1."""
+    from tools.train.calibrate import axis_gain
+    rng = np.random.default_rng(0)
+    pred = rng.normal(0.0, 30.0, (400, 3))
+    y = pred * [1.2, 0.8, 1.1] + rng.normal(0.0, 1.0, (400, 3))
+    assert np.allclose(axis_gain(pred, y), [1.2, 0.8, 1.1], atol=0.01)
+    quiet = y.copy()
+    quiet[:, 1] = pred[:, 1] * 0.04             # RMS 1.2 N: too quiet to fit a gain on
+    assert axis_gain(pred, quiet)[1] == 1.0
+    wild = y * [1.0, 1.0, 3.0]                  # a gain of 3.3 is a fault, not a sole
+    assert np.allclose(axis_gain(pred, wild), [1.2, 0.8, 1.0], atol=0.01)
+    assert np.allclose(axis_gain(pred, -y), [1.0, 1.0, 1.0])
+
+
 def test_virtual_dataset_has_reference_frames_of_the_unloaded_sole(tmp_path):
     from tools.virtual_paw.camera import Camera
     from tools.virtual_paw.generate import generate

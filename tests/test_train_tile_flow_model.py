@@ -63,6 +63,22 @@ def test_fine_tuning_with_replay_keeps_or_improves_validation(net):
     assert after < before
 
 
+def test_calibration_fits_the_gain_first_then_fine_tunes_with_replay(net):
+    """calibrate's recipe (gain, then (b)) on a paw that reads 1.3x: the gain is found on the
+    fitting frames and it beats recipe (b) alone from the same start on later frames."""
+    from tools.train import calibrate
+    n, x, y = net
+    stiff = y * [1.3, 1.3, 1.3]
+    args = (x[:80], stiff[:80], x[80:100], stiff[80:100], (x[200:1600], y[200:1600]))
+    tuned, info = calibrate.gain_then_replay(n, *args, seed=0)
+    assert np.allclose(info["gain"], 1.3, atol=0.05)
+    assert info["val_mae"] <= info["start_val_mae"]
+    b, _ = tfm.finetune(n, *args, seed=0)
+    err = {m: np.abs(f.predict(x[1800:]) - stiff[1800:]).mean() for m, f in
+           (("zero", n), ("b", b), ("gain, b", tuned))}
+    assert err["gain, b"] < err["b"] < err["zero"]
+
+
 def test_train_export_and_calibrate_end_to_end(tmp_path, capsys, monkeypatch):
     """tile-flow on 2 units x 150 frames writes the model, its sidecar (read by the firmware's
     sidecar reader) and the replay frames; calibrate fine-tunes it on a dataset of unit 20."""
@@ -99,4 +115,5 @@ def test_train_export_and_calibrate_end_to_end(tmp_path, capsys, monkeypatch):
     side2 = json.loads((out_dir / "force.json").read_text())
     assert side2["input"] == tfd.spec()
     assert side2["provenance"]["calibrated_from"]["frames"] == 100
+    assert side2["provenance"]["calibrated_from"]["recipe"] == "per-axis gain, then b (replay 1:1)"
     assert after <= before + 1.0

@@ -60,6 +60,38 @@ def fine_tune(tflite_bytes, scaler, x, y, x_val, y_val, lr=3e-4, epochs=100, pat
     return model
 
 
+GAIN_MIN_RMS = 5.0              # N: an axis whose calibration labels are quieter keeps gain 1
+GAIN_RANGE = (0.5, 2.0)         # a gain outside it keeps 1
+
+
+def axis_gain(pred, y):
+    """Per-axis gain (3,) through the origin, least squares, mapping ``pred`` (N, 3) onto ``y``;
+    an axis whose labels' RMS is under :data:`GAIN_MIN_RMS` N, or whose gain is outside
+    :data:`GAIN_RANGE`, keeps 1."""
+    pred, y = np.asarray(pred, np.float64), np.asarray(y, np.float64)
+    g = np.sum(pred * y, 0) / np.maximum(np.sum(pred * pred, 0), 1e-12)
+    keep = ((np.sqrt(np.mean(y * y, 0)) < GAIN_MIN_RMS) | (g < GAIN_RANGE[0])
+            | (g > GAIN_RANGE[1]))
+    g[keep] = 1.0
+    return g
+
+
+def gain_then_replay(net, x, y, x_val, y_val, replay, seed=0, desc="fine-tune (gain, b)"):
+    """(Net, figures): the calibration recipe of a tile-flow model (reports/transfer.md, "The
+    400-frame recipe, chosen on validation paws"): :func:`axis_gain` of ``net``'s outputs on
+    the fitting frames ``x``, ``y`` folded into its output scaling (``my``, ``sy`` times g),
+    then replay recipe (b) (``tile_flow_model.finetune``) from there, the new paw's frames seen
+    through the gain and the replayed training frames' labels kept (their targets times g in
+    the gained scaling), stopped early on ``x_val``, ``y_val``. ``figures`` adds ``gain``."""
+    from tools.train import tile_flow_model as tfm
+    g = axis_gain(net.predict(x), y)
+    gained = tfm.Net(net.model, net.mx, net.sx, net.my * g, net.sy * g)
+    tuned, info = tfm.finetune(gained, x, y, x_val, y_val,
+                               (replay[0], np.asarray(replay[1], np.float64) * g), seed, desc)
+    info["gain"] = [float(v) for v in g]
+    return tuned, info
+
+
 def from_scratch(x, y, x_val, y_val, config=force.CHOSEN, epochs=150, patience=15):
     """(model, scaler): the published network trained on the calibration frames only."""
     scaler = force.LabelScaler.fit(np.concatenate([y, y_val]))

@@ -68,7 +68,8 @@ def run(a):
 
 
 def calibrate(a, ds):
-    """(paths, figures) of ``calibrate`` on a tile-flow model (replay recipe (b))."""
+    """(paths, figures) of ``calibrate`` on a tile-flow model (a per-axis gain, then replay
+    recipe (b): ``calibrate.gain_then_replay``)."""
     from tools.train import tile_flow_run
     replay = a.replay or os.path.join(os.path.dirname(a.model), "force_replay.npz")
     if not os.path.isfile(replay):

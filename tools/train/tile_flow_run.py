@@ -289,7 +289,8 @@ def firmware_check(tfl, lo, hi, a, unit_seed, n=16):
 
 
 def calibrate_unit(model_path, ds, root, n_frames, out_dir, seed, replay_path):
-    """``calibrate`` for a tile-flow model: recipe (b) on the first ``n_frames`` of the dataset
+    """``calibrate`` for a tile-flow model: a per-axis gain, then recipe (b)
+    (``calibrate.gain_then_replay``) on the first ``n_frames`` of the dataset
     ``ds`` (its ``reference/`` frames are the paw's unloaded sole), replaying the frames of
     ``replay_path``; the model read back from its ``.tflite`` (checked in TFLM), exported and
     checked again. Writes force.tflite, force.json and force_replay.npz into ``out_dir``;
@@ -306,7 +307,8 @@ def calibrate_unit(model_path, ds, root, n_frames, out_dir, seed, replay_path):
                      stats["my"], stats["sy"])
     x, y, _ = data.dataset_features(ds, root)
     fit_i, val_i, test_i = calibrate.calibration_split(len(x), n_frames, CALIB_GAP)
-    tuned, info = tfm.finetune(net, x[fit_i], y[fit_i], x[val_i], y[val_i], (rx, ry), seed)
+    tuned, info = calibrate.gain_then_replay(net, x[fit_i], y[fit_i], x[val_i], y[val_i],
+                                             (rx, ry), seed)
     tfl, exp = export_model(tuned, lo, hi, x[test_i[:100]])
     span = hi - lo
     figures = {"zero_shot": force_errors(
@@ -317,7 +319,8 @@ def calibrate_unit(model_path, ds, root, n_frames, out_dir, seed, replay_path):
     prov = provenance(os.path.abspath(root), {k: figures[k] for k in ("zero_shot", "fine_tuned")})
     prov["calibrated_from"] = {"model": os.path.abspath(model_path),
                                "sha256": export.sha256(shipped), "frames": int(n_frames),
-                               "recipe": "b (replay 1:1)", "replay": os.path.abspath(replay_path)}
+                               "recipe": "per-axis gain, then b (replay 1:1)",
+                               "replay": os.path.abspath(replay_path)}
     out = side.copy()
     out.update(sidecar(tfl, lo, hi, prov))
     paths = list(export.write_model(out_dir, "force", tfl, out))
