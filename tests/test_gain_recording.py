@@ -48,11 +48,11 @@ def test_the_stand_is_loaded_then_in_the_air_then_standing_on_gains_poses():
     air = (t >= g.off_us) & (t < g.down_us)
     assert np.all(poses[air] == 0) and not stance[air].any()
     boot = t < 1e6
-    assert np.all(np.abs(poses[boot, 2] / FZ - 1) < gain.FLUCT + 5 * gain.NOISE)
+    assert np.all(np.abs(poses[boot, 2] / FZ - 1) < stand.FLUCT + 5 * stand.NOISE)
     # after the touch-down's two frame periods: exactly gain.standing's frames, from frame 0
     later = t >= g.down_us + stand.TOUCH_US
     k = np.floor((t[later] - g.down_us) / FRAME_US).astype(int)
-    ref, _ = gain.standing([FZ], 200, 0)
+    ref, _ = stand.standing([FZ], 200, 0)
     assert np.array_equal(poses[later], ref[k])
     rise = poses[(t >= g.down_us) & ~later, 2]
     assert len(rise) == 2 and 0 < rise[0] < rise[1] < 1.05 * FZ    # the load comes in 2 frames

@@ -14,6 +14,7 @@ import pytest
 from host_emulator import boardlib, runtime
 from tools.pawlink.csvout import columns
 from tools.train import gain, gain_bias
+from tools.virtual_paw import stand
 from tools.train.__main__ import main
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -67,15 +68,15 @@ def test_a_gain_outside_half_to_two_is_refused():
 
 
 def test_the_standing_frames_are_flat_and_at_their_loads():
-    poses, load = gain.standing([60.0, 120.0], 43, seed=0)
+    poses, load = stand.standing([60.0, 120.0], 43, seed=0)
     assert poses.shape == (86, 6) and load.tolist() == [60.0] * 43 + [120.0] * 43
-    assert np.all(np.abs(poses[:, 3:5]) <= gain.SWAY_DEG) and np.all(poses[:, 5] == 0)
-    assert np.all(np.abs(poses[:, :2]) <= gain.SHEAR * load[:, None] + 1e-9)
-    assert np.all(np.abs(poses[:, 2] / load - 1) < gain.FLUCT + 5 * gain.NOISE)
-    assert np.abs(poses[:, 3:5]).max() > 0.5 * gain.SWAY_DEG      # it does sway
-    again, _ = gain.standing([60.0, 120.0], 43, seed=0)
+    assert np.all(np.abs(poses[:, 3:5]) <= stand.SWAY_DEG) and np.all(poses[:, 5] == 0)
+    assert np.all(np.abs(poses[:, :2]) <= stand.SHEAR * load[:, None] + 1e-9)
+    assert np.all(np.abs(poses[:, 2] / load - 1) < stand.FLUCT + 5 * stand.NOISE)
+    assert np.abs(poses[:, 3:5]).max() > 0.5 * stand.SWAY_DEG      # it does sway
+    again, _ = stand.standing([60.0, 120.0], 43, seed=0)
     assert np.array_equal(poses, again)
-    assert not np.array_equal(poses, gain.standing([60.0, 120.0], 43, seed=1)[0])
+    assert not np.array_equal(poses, stand.standing([60.0, 120.0], 43, seed=1)[0])
 
 
 # -- the sidecar --------------------------------------------------------------------------------
@@ -123,7 +124,7 @@ def test_the_virtual_paw_end_to_end_through_the_firmware(tmp_path, capsys, shipp
     sc = boardlib.load("sidecar", flash=str(tmp_path / "flash"), device=runtime.Device("4.4"))
     contract = sc.read("models/force.json", "force")
     assert contract["output"]["scaling"] == new["output"]["scaling"]
-    poses, _ = gain.standing([90.0], 4)
+    poses, _ = stand.standing([90.0], 4)
     imgs, refs = gain.render(25, poses, gain.reference_frames(side))
     old = gain.estimates(tfl, side, imgs, refs)
     assert gain.estimates(tfl, new, imgs, refs) == pytest.approx(prov["gain"] * old, rel=1e-5,
@@ -135,7 +136,7 @@ def test_the_gain_follows_the_soles_stiffness(shipped):
     the harder sole low and the gain rises with k."""
     from tools.virtual_paw.unit import Unit
     tfl, side = shipped
-    poses, load = gain.standing(gain.LOADS, 6)
+    poses, load = stand.standing(gain.LOADS, 6)
     gains = []
     for k in (0.8, 1.0, 1.2):
         u = Unit(0)

@@ -47,18 +47,12 @@ import time
 
 import numpy as np
 
+from tools.virtual_paw.stand import standing
+
 LOADS = (60.0, 90.0, 120.0)     # N: the default known loads (the walk's peaks are 60-130 N)
 FRAMES = 40                     # standing frames per load (about 1 s at 43 FPS)
 G_RANGE = (0.5, 2.0)            # a gain outside this is a wrong load, tare or model
 STANDING_SHARE = 0.5 / G_RANGE[1]  # a standing row reads at least this share of its load
-FPS = 43.0
-# a standing robot: the body sways (roll, pitch within +-SWAY_DEG), the feet carry a little
-# shear (fx, fy within +-SHEAR of the load) and the load fluctuates (+-FLUCT, plus NOISE rms)
-SWAY_DEG = 1.5
-SHEAR = 0.03
-FLUCT = 0.02
-NOISE = 0.005
-STANDING_TAG = 0x57A4       # keeps the standing draws apart from other streams of a seed
 
 
 class GainError(ValueError):
@@ -150,28 +144,6 @@ def parse_loads(text):
     if not loads or not all(0 < v < 1e4 for v in loads):
         raise GainError("--loads %s: give known loads in N (> 0), comma separated" % text)
     return loads
-
-
-def standing(loads, frames, seed=0):
-    """(poses (n, 6) fx, fy, fz, roll, pitch, yaw; the load of each frame (n,)): ``frames``
-    frames at 43 FPS standing at each load in turn, foot flat with a slow sway, each block of
-    its own stream (seed, STANDING_TAG, block)."""
-    poses, load = [], []
-    t = np.arange(frames) / FPS
-    for j, L in enumerate(loads):
-        rng = np.random.default_rng([int(seed), STANDING_TAG, j])
-        f = rng.uniform(0.2, 0.6, 5)        # Hz: body sway, shear and load fluctuation
-        ph = rng.uniform(0.0, 2 * np.pi, 5)
-        wave = np.sin(2 * np.pi * f[:, None] * t[None] + ph[:, None])
-        block = np.zeros((frames, 6))
-        block[:, 0] = SHEAR * L * wave[0]
-        block[:, 1] = SHEAR * L * wave[1]
-        block[:, 2] = L * (1.0 + FLUCT * wave[2] + NOISE * rng.standard_normal(frames))
-        block[:, 3] = SWAY_DEG * wave[3]
-        block[:, 4] = SWAY_DEG * wave[4]
-        poses.append(block)
-        load.append(np.full(frames, float(L)))
-    return np.concatenate(poses), np.concatenate(load)
 
 
 def render(unit, poses, k, camera="default", seed=0):

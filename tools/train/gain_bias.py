@@ -5,11 +5,11 @@ divides every new paw's standing g by.
     python -m tools.train gain --bias 0,1,3,5,8,12 --model models/force.tflite
 
 The model reads standing frames (little shear, high loads) lower than the walk's mix, so the
-standing g (:func:`tools.train.gain.fit` on :func:`tools.train.gain.standing` frames) is above
-the walk's best single gain. That is a property of the model, not of a paw, so it is measured
-once on paws whose truth is known: for each unit, the standing g over the walk's best single
-gain (:func:`walk_gain`: g through the origin on fz of the zero-shot force messages of the
-virtual walk, ``tools.train.walk``, on its stance frames, true fz > 5 N); b is the geometric
+standing g (:func:`tools.train.gain.fit` on :func:`tools.virtual_paw.stand.standing` frames) is
+above the walk's best single gain. That is a property of the model, not of a paw, so it is
+measured once on paws whose truth is known: for each unit, the standing g over the walk's best
+single gain (:func:`walk_gain`: g through the origin on fz of the zero-shot force messages of
+the virtual walk, ``tools.train.walk``, on its stance frames, true fz > 5 N); b is the geometric
 mean of the ratios. The file names the model's sha256: a retrained model needs a new file
 (``gain`` refuses a mismatch). It is not a task sidecar (``tools.flash.TASKS``), so no stage or
 deploy ever copies it to the board.

@@ -11,7 +11,7 @@
   still frames, 186 ms);
 - the touch-down, then standing still at ``fz`` N (default 90) for as long as the run lasts,
   with a standing robot's sway, shear and load fluctuation: the poses of
-  :func:`tools.train.gain.standing` (the ``--unit`` path's), the first frame after the
+  :func:`standing` (the ``--unit`` path's), the first frame after the
   touch-down its frame 0 and so on at 43 FPS, so the stand's first F frames are the poses that
   ``gain --unit U --loads N --seed S --frames F`` renders. The load rises (and falls at a
   lift-off) over ``TOUCH_US``, two frame periods, on a half cosine.
@@ -30,11 +30,41 @@ import numpy as np
 
 from host_emulator.stimulus import StimulusError
 from tools.dataset import TERRAINS
-from tools.train.gain import standing
 from tools.virtual_paw.camera import Camera
-from tools.virtual_paw.gait import FRAME_US, POSE
+from tools.virtual_paw.gait import FPS, FRAME_US, POSE
 from tools.virtual_paw.microphone import SAMPLE_RATE, Stream, draw_strength
 from tools.virtual_paw.seeding import Streams
+
+# a standing robot: the body sways (roll, pitch within +-SWAY_DEG), the feet carry a little
+# shear (fx, fy within +-SHEAR of the load) and the load fluctuates (+-FLUCT, plus NOISE rms)
+SWAY_DEG = 1.5
+SHEAR = 0.03
+FLUCT = 0.02
+NOISE = 0.005
+STANDING_TAG = 0x57A4       # keeps the standing draws apart from other streams of a seed
+
+
+def standing(loads, frames, seed=0):
+    """(poses (n, 6) fx, fy, fz, roll, pitch, yaw; the load of each frame (n,)): ``frames``
+    frames at 43 FPS standing at each load in turn, foot flat with a slow sway, each block of
+    its own stream (seed, STANDING_TAG, block)."""
+    poses, load = [], []
+    t = np.arange(frames) / FPS
+    for j, L in enumerate(loads):
+        rng = np.random.default_rng([int(seed), STANDING_TAG, j])
+        f = rng.uniform(0.2, 0.6, 5)        # Hz: body sway, shear and load fluctuation
+        ph = rng.uniform(0.0, 2 * np.pi, 5)
+        wave = np.sin(2 * np.pi * f[:, None] * t[None] + ph[:, None])
+        block = np.zeros((frames, 6))
+        block[:, 0] = SHEAR * L * wave[0]
+        block[:, 1] = SHEAR * L * wave[1]
+        block[:, 2] = L * (1.0 + FLUCT * wave[2] + NOISE * rng.standard_normal(frames))
+        block[:, 3] = SWAY_DEG * wave[3]
+        block[:, 4] = SWAY_DEG * wave[4]
+        poses.append(block)
+        load.append(np.full(frames, float(L)))
+    return np.concatenate(poses), np.concatenate(load)
+
 
 FZ = 90.0                   # N: the default load
 AIR_S = 1.5                 # s: the default unloaded phase (hello at 0.54 s on 4.4, 0.52 on 4.6)
@@ -51,7 +81,7 @@ def _ramp(u):
 class Schedule:
     """The stand's contact schedule and poses: loaded up to ``before_us`` (if > 0), lifted
     over TOUCH_US, in the air to ``down_us``, then standing; poses of
-    :func:`tools.train.gain.standing` at ``fz`` and ``seed``, times the load envelope."""
+    :func:`standing` at ``fz`` and ``seed``, times the load envelope."""
 
     def __init__(self, fz, seed, before_us, air_us, terrain, strength):
         self.fz, self.seed, self.before_us = float(fz), int(seed), float(before_us)
@@ -85,7 +115,7 @@ class Schedule:
 
     def _standing(self, k):
         """Standing poses (n, 6) up to frame index max(k), generated in doubling blocks
-        (gain.standing's streams give the same first frames whatever the length)."""
+        (standing's streams give the same first frames whatever the length)."""
         need = int(np.max(k)) + 1
         if need > len(self._poses):
             n = max(need, 2 * len(self._poses), 256)
