@@ -49,7 +49,7 @@ def test_the_stand_is_loaded_then_in_the_air_then_standing_on_gains_poses():
     assert np.all(poses[air] == 0) and not stance[air].any()
     boot = t < 1e6
     assert np.all(np.abs(poses[boot, 2] / FZ - 1) < stand.FLUCT + 5 * stand.NOISE)
-    # after the touch-down's two frame periods: exactly gain.standing's frames, from frame 0
+    # after the touch-down's two frame periods: exactly stand.standing's frames, from frame 0
     later = t >= g.down_us + stand.TOUCH_US
     k = np.floor((t[later] - g.down_us) / FRAME_US).astype(int)
     ref, _ = stand.standing([FZ], 200, 0)
