@@ -511,3 +511,32 @@ def test_api_callbacks_receive_typed_messages(tmp_path):
     with pytest.raises(AttributeError, match="force message has no field 'label'"):
         seen["force"][0].label
     assert paw.hello["models"]["terrain"] == "cd" * 8
+
+
+def test_record_asks_a_live_paw_for_a_status_at_its_start(tmp_path):
+    """A recording of a live paw says the paw's state from its start: record() sends one
+    REQ_STATUS once the first message is in (the paw's own status comes once a second)."""
+    dev = PtyDevice(tmp_path / "ttyREC")
+    link, _ = board_link(dev)
+    stop, codes = threading.Event(), []
+
+    def device():
+        t = link._ticks
+        link.hello(t, "1.2.3", "4.4", {"force": "ab" * 32})
+        while not stop.is_set():
+            t = (t + PERIOD_US) % (1 << 30)
+            code = link.poll_request()
+            if code is not None:
+                codes.append(code)
+            if code == P.REQ_HELLO:
+                link.hello(t, "1.2.3", "4.4", {"force": "ab" * 32})
+            link.force(t, 0.0, 0.0, 1.0)
+            time.sleep(0.004)
+    thread = threading.Thread(target=device, daemon=True)
+    thread.start()
+    try:
+        record(pawlink.open(str(dev.path)), tmp_path / "r.mcap", duration=1.0)
+    finally:
+        stop.set()
+        thread.join(2)
+    assert codes.count(P.REQ_STATUS) == 1

@@ -97,13 +97,20 @@ class _DirectFile:
 
 
 def record(paw, out, frame_id="paw", csv_path=None, duration=None, chunk_kib=16, progress=None):
-    """Record messages from a :class:`tools.pawlink.api.Paw` until ``duration`` or Ctrl-C."""
+    """Record messages from a :class:`tools.pawlink.api.Paw` until ``duration`` or Ctrl-C.
+    A live paw is asked for a status once its first message is in, so that the recording
+    says the paw's state (the force model's reference among it) from its start, not up to a
+    second later (a log being replayed has no port: nothing is sent)."""
     rec = Recorder(out, frame_id, chunk_kib, csv_path,
                    labels=paw.connection.decoder.labels if csv_path else None)
     last = time.monotonic()
+    asked = False
     try:
         for msg in paw.messages(duration):
             rec.write(msg, paw.clock)
+            if not asked:
+                asked = True
+                paw.connection.request(P.REQ_STATUS)
             if progress is not None and time.monotonic() - last > 1.0:
                 last = time.monotonic()
                 progress(rec.counts, paw.stats)
