@@ -148,6 +148,13 @@ def run(firmware="4.4", seconds=20.0, stimulus="virtual:walk", config=None, live
     return result, rec, notes
 
 
+def nearest(t_truth, t_est):
+    """Index into the sorted ``t_truth`` of the row nearest each time of ``t_est``."""
+    idx = np.clip(np.searchsorted(t_truth, t_est), 0, len(t_truth) - 1)
+    prev = np.clip(idx - 1, 0, len(t_truth) - 1)
+    return np.where(np.abs(t_truth[prev] - t_est) < np.abs(t_truth[idx] - t_est), prev, idx)
+
+
 def score(result, rec):
     """Figures of one run: force MAE vs truth, impacts, latency, terrain accuracy, load."""
     out = {}
@@ -158,9 +165,7 @@ def score(result, rec):
         truth = np.array([[r["fx"], r["fy"], r["fz"]] for r in rows])
         t_est = np.array([m.t_device_us for m in forces], dtype=np.int64)
         est = np.array([[m.fx, m.fy, m.fz] for m in forces])
-        idx = np.clip(np.searchsorted(t_truth, t_est), 0, len(t_truth) - 1)
-        prev = np.clip(idx - 1, 0, len(t_truth) - 1)
-        idx = np.where(np.abs(t_truth[prev] - t_est) < np.abs(t_truth[idx] - t_est), prev, idx)
+        idx = nearest(t_truth, t_est)
         err = est - truth[idx]
         out["force_messages"] = len(forces)
         out["force_mae_n"] = [round(float(v), 3) for v in np.mean(np.abs(err), axis=0)]

@@ -57,11 +57,9 @@ def walk_gain(series, min_fz=STANCE_FZ):
     ``tools.emulate.score``'s ``force_series`` (t_est, est, t_truth, truth); each message meets
     the nearest truth row (as ``score`` does), g = sum(true fz * est fz) / sum(est fz^2) over
     the messages whose true fz > ``min_fz``."""
+    from tools.emulate import nearest
     t_est, est, t_truth, truth = (np.asarray(v) for v in series)
-    idx = np.clip(np.searchsorted(t_truth, t_est), 0, len(t_truth) - 1)
-    prev = np.clip(idx - 1, 0, len(t_truth) - 1)
-    idx = np.where(np.abs(t_truth[prev] - t_est) < np.abs(t_truth[idx] - t_est), prev, idx)
-    true = truth[idx]
+    true = truth[nearest(t_truth, t_est)]
     m = true[:, 2] > min_fz
     e = est[m, 2].astype(np.float64)
     g = float(true[m, 2] @ e) / float(e @ e)
@@ -72,29 +70,21 @@ def walk_gain(series, min_fz=STANCE_FZ):
 
 def walk_series(tfl, side, unit, seconds, firmware="4.4", camera="default"):
     """``tools.emulate.score``'s force_series of the zero-shot walk of ``unit`` (seed 0) with
-    the model (``tools.train.walk.walk``, whose score is kept as it passes)."""
-    from tools import emulate
+    the model (``tools.train.walk.walk``)."""
     from tools.train import walk
-    kept, score = [], emulate.score
-
-    def keep(result, rec):
-        s = score(result, rec)
-        kept.append(s.get("force_series"))
-        return s
     tmp = tempfile.mkdtemp(prefix="paw-bias-")
     try:
         with open(os.path.join(tmp, "force.tflite"), "wb") as f:
             f.write(tfl)
         with open(os.path.join(tmp, "force.json"), "w") as f:
             json.dump(side, f)
-        emulate.score = keep
-        walk.walk(tmp, [unit], seconds=seconds, firmware=firmware, camera=camera)
+        row, = walk.walk(tmp, [unit], seconds=seconds, firmware=firmware, camera=camera,
+                         series=True)
     finally:
-        emulate.score = score
         shutil.rmtree(tmp, ignore_errors=True)
-    if not kept or kept[0] is None:
+    if row["force_series"] is None:
         raise ValueError("unit %d: the walk sent no force message" % unit)
-    return kept[0]
+    return row["force_series"]
 
 
 def measure(a, tfl, side, sha, standing_gain, log):

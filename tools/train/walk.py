@@ -43,12 +43,13 @@ def spec(unit, seed, camera="default", acoustics="default"):
 
 
 def walk(models, units, seconds=10.0, seed=0, firmware="4.4", tare=True, camera="default",
-         acoustics="default"):
+         acoustics="default", series=False):
     """[{unit, force_mag_mae_n, force_mae_n, force_messages, frames_dropped, tare_s,
     impacts_true, impacts_detected, terrain_accuracy, ...}] per unit; ``tare``: REQ_TARE in
     the first long swing when the model has a reference (``tare_s``: when it was sent,
     device s; None: not sent); ``camera`` / ``acoustics``: the walk's presets
-    (tools/virtual_paw/stimulus.py)."""
+    (tools/virtual_paw/stimulus.py); ``series``: each row also carries ``tools.emulate.score``'s
+    ``force_series`` (t_est, est, t_truth, truth)."""
     frames = reference_frames(models) if tare else None
     out = []
     for unit in units:
@@ -81,4 +82,6 @@ def walk(models, units, seconds=10.0, seed=0, firmware="4.4", tare=True, camera=
                         "terrain_accuracy": s.get("terrain_accuracy"),
                         "tare_s": (None if rec.tare is None or rec.tare.sent_us is None
                                    else round(rec.tare.sent_us / 1e6, 3))})
+            if series:
+                out[-1]["force_series"] = s.get("force_series")
     return out
