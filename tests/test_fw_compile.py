@@ -54,3 +54,14 @@ def test_wrong_version_arch_and_small_int_bits_are_refused():
     m0 = bytes([ord("M"), 6, 3 | 4 << 2, 31])                      # armv6m runs on the M7
     assert loads_on(m0, "4.6") is None
     assert "feature byte" in loads_on(b"M\x06\x00\x3f", "4.4")     # 63-bit small ints
+
+
+def test_deploy_refuses_mpy_for_a_device_that_reports_no_mpy_version(tmp_path):
+    # sys.implementation._mpy exists only with MICROPY_PERSISTENT_CODE_LOAD (py/modsys.c@887c134)
+    from tools import deploy
+    f = tmp_path / "a.mpy"
+    f.write_bytes(b"M\x06\x00\x1f")
+    with pytest.raises(deploy.DeployError, match=r"^lib/a\.mpy: OpenMV 4\.4\.2 reports no "):
+        deploy.check_mpy([("lib/a.mpy", f)], {"mpy": None, "omv": [4, 4, 2], "profile": "4.4"})
+    deploy.check_mpy([("lib/a.mpy", f)], {"mpy": DEVICE_MPY["4.4"], "omv": [4, 4, 2],
+                                          "profile": "4.4"})

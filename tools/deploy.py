@@ -105,8 +105,11 @@ def check_mpy(files, info):
     import (``tools.flash.mpy_refusal`` against its ``sys.implementation._mpy``): the board
     would otherwise boot into an ImportError."""
     mpys = [(p, f) for p, f in files if p.endswith(".mpy")]
-    if not mpys or info.get("mpy") is None:
+    if not mpys:
         return
+    if info.get("mpy") is None:         # no MICROPY_PERSISTENT_CODE_LOAD: no .mpy imports
+        raise DeployError("%s: OpenMV %s reports no sys.implementation._mpy, so it cannot "
+                          "import .mpy files; deploy without MPY=1" % (mpys[0][0], _v(info["omv"])))
     for p, f in mpys:
         with open(f, "rb") as fh:
             why = mpy_refusal(fh.read(4), info["mpy"], sub_versioned=info["profile"] != "4.4")
